@@ -1,0 +1,122 @@
+//! The `tunnelbench` command line: validate scenarios, render them, run episodes.
+//! Exit status: 0 success, 1 failure while running, 2 bad input (scenario, config, flags).
+
+mod render;
+mod run;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// tunnelbench: autonomous subterranean exploration benchmarks for aerial robots.
+#[derive(Debug, Parser)]
+#[command(name = "tunnelbench", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Check scenario files: schema, geometry, mesh files and the start pose.
+    Validate {
+        /// Scenario YAML files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Draw a top view and a side view of a scenario's world with the start pose.
+    Render {
+        /// Scenario YAML file.
+        file: PathBuf,
+        /// Output PNG.
+        #[arg(short, long, default_value = "world.png")]
+        out: PathBuf,
+    },
+    /// Fly one episode and write `episode.json` (and optionally an MCAP log).
+    Run(run::RunArgs),
+}
+
+/// An error that is the user's input, not the program's failure (exit status 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+fn is_bad_input(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.is::<scenario::ScenarioError>()
+            || c.is::<BadInput>()
+            || matches!(
+                c.downcast_ref::<sim::world::WorldError>(),
+                Some(sim::world::WorldError::Scenario(_))
+            )
+    })
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Validate { files } => validate(&files),
+        Command::Render { file, out } => render::render(&file, &out),
+        Command::Run(args) => run::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if is_bad_input(&e) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+/// Loads a scenario and builds its world (which checks the start pose).
+pub fn load_world(file: &std::path::Path) -> anyhow::Result<(scenario::Scenario, sim::World)> {
+    let scenario = scenario::load(file)?;
+    let world = sim::World::from_scenario(&scenario, &sim::RobotBox::default())?;
+    Ok((scenario, world))
+}
+
+fn validate(files: &[PathBuf]) -> anyhow::Result<()> {
+    let mut failed = Vec::new();
+    for file in files {
+        let t = std::time::Instant::now();
+        match load_world(file) {
+            Ok((s, w)) => println!(
+                "ok    {}  ({}, {} triangles, budget {} s, seed {}, {:.1} s)",
+                file.display(),
+                s.name,
+                w.triangle_count(),
+                s.mission_budget_s,
+                s.seed,
+                t.elapsed().as_secs_f64()
+            ),
+            Err(e) => {
+                println!("FAIL  {}", file.display());
+                eprintln!("error: {e:#}");
+                failed.push(e);
+            }
+        }
+    }
+    match failed.len() {
+        0 => Ok(()),
+        n => {
+            let bad = failed.iter().all(is_bad_input);
+            let msg = format!("{n} of {} scenario files failed validation", files.len());
+            if bad {
+                Err(BadInput(msg).into())
+            } else {
+                Err(anyhow::anyhow!(msg))
+            }
+        }
+    }
+}

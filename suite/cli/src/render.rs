@@ -1,0 +1,155 @@
+//! `tunnelbench render`: a top view (floor height as colour) and a side view of a world's
+//! interior on the coverage grid, with the start pose and the robot box drawn on both.
+
+use std::path::Path;
+
+use anyhow::Context;
+use plotters::prelude::*;
+use sim::Coverage;
+use sim::coverage::Projection;
+
+/// Registers the bundled DejaVu font once, so figures need no system fonts.
+pub fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // A bundled, known-good font cannot fail to parse; if it did, text would be missing.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+/// Renders `file` to the PNG `out`.
+pub fn render(file: &Path, out: &Path) -> anyhow::Result<()> {
+    let (scenario, world) = crate::load_world(file)?;
+    let coverage = Coverage::new(&world, 0.2);
+    let top = coverage.interior_projection(2);
+    let side = coverage.interior_projection(1);
+    register_font();
+    // The image encoder picks the format from the extension, so the temporary file ends in .png.
+    let name = out
+        .file_name()
+        .map_or("world.png".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = out.with_file_name(format!(".{name}.part.png"));
+    draw(&scenario, &top, &side, &tmp).with_context(|| format!("drawing {}", out.display()))?;
+    std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
+    println!(
+        "wrote {} ({}: interior {:.0} m³, {} triangles)",
+        out.display(),
+        scenario.name,
+        coverage.interior_volume_m3(),
+        world.triangle_count()
+    );
+    Ok(())
+}
+
+fn draw(
+    scenario: &scenario::Scenario,
+    top: &Projection,
+    side: &Projection,
+    out: &Path,
+) -> anyhow::Result<()> {
+    let px_per_m = (1100.0 / (top.width as f32 * top.voxel_m)).min(12.0);
+    let w = (top.width as f32 * top.voxel_m * px_per_m) as u32 + 120;
+    let top_h = (top.height as f32 * top.voxel_m * px_per_m) as u32 + 110;
+    let side_h = (side.height as f32 * side.voxel_m * px_per_m).max(60.0) as u32 + 110;
+    let root = BitMapBackend::new(out, (w.max(500), top_h + side_h)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (upper, lower) = root.split_vertically(top_h);
+    let start = scenario.start;
+    let title = format!("{}: top view (colour = floor height)", scenario.name);
+    panel(
+        &upper,
+        top,
+        &title,
+        "x [m]",
+        "y [m]",
+        (start.position_m[0], start.position_m[1]),
+        start.yaw_rad,
+    )?;
+    panel(
+        &lower,
+        side,
+        "side view (x-z, colour = nearest y)",
+        "x [m]",
+        "z [m]",
+        (start.position_m[0], start.position_m[2]),
+        0.0,
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+fn panel(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    p: &Projection,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    start: (f64, f64),
+    yaw_rad: f64,
+) -> anyhow::Result<()> {
+    let x0 = f64::from(p.origin_m[0]);
+    let y0 = f64::from(p.origin_m[1]);
+    let v = f64::from(p.voxel_m);
+    let (x1, y1) = (x0 + f64::from(p.width) * v, y0 + f64::from(p.height) * v);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    let (lo, hi) = p
+        .lowest
+        .iter()
+        .flatten()
+        .fold((u32::MAX, 0), |(lo, hi), &d| (lo.min(d), hi.max(d)));
+    let span = f64::from(hi.saturating_sub(lo).max(1));
+    let cells = p.lowest.iter().enumerate().filter_map(|(i, d)| {
+        let d = (*d)?;
+        let (col, row) = ((i as u32 % p.width) as f64, (i as u32 / p.width) as f64);
+        let t = f64::from(d - lo) / span;
+        let colour = plotters::style::colors::colormaps::ViridisRGB::get_color(t);
+        Some(Rectangle::new(
+            [
+                (x0 + col * v, y0 + row * v),
+                (x0 + (col + 1.0) * v, y0 + (row + 1.0) * v),
+            ],
+            colour.filled(),
+        ))
+    });
+    chart.draw_series(cells)?;
+    // Start pose: the robot box outline and a heading arrow.
+    let (sx, sy) = start;
+    let (s, c) = yaw_rad.sin_cos();
+    let corners: Vec<(f64, f64)> = [
+        (-0.7, -0.7),
+        (0.7, -0.7),
+        (0.7, 0.7),
+        (-0.7, 0.7),
+        (-0.7, -0.7),
+    ]
+    .iter()
+    .map(|(bx, by)| (sx + c * bx - s * by, sy + s * bx + c * by))
+    .collect();
+    chart.draw_series(std::iter::once(PathElement::new(
+        corners,
+        RED.stroke_width(2),
+    )))?;
+    let tip = (sx + 3.0 * c, sy + 3.0 * s);
+    chart.draw_series(std::iter::once(PathElement::new(
+        vec![(sx, sy), tip],
+        RED.stroke_width(3),
+    )))?;
+    chart.draw_series(std::iter::once(Circle::new(tip, 4, RED.filled())))?;
+    Ok(())
+}

@@ -1,0 +1,233 @@
+//! `tunnelbench run`: one episode of one planner in one scenario, with a progress bar, an
+//! atomically written `episode.json` (plus a README of the run) and an optional MCAP log.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use sim::{
+    ComputeCharge, EpisodeConfig, EpisodeResult, EpisodeSetup, McapOptions, McapRecorder, Planner,
+    Pose,
+};
+
+use crate::BadInput;
+
+/// Planners `run` can fly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlannerKind {
+    /// Follow-the-gap: the naive reactive baseline.
+    Gap,
+}
+
+/// Flags of `tunnelbench run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Scenario YAML file.
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// Planner to fly.
+    #[arg(long, value_enum, default_value = "gap")]
+    pub planner: PlannerKind,
+    /// Episode seed (default: the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Output folder (default: results/<UTC date>-<host>-<scenario>-<planner>-seed<N>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also write an MCAP log (Foxglove) to this file.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Keep every k-th LiDAR point in the MCAP log.
+    #[arg(long, default_value_t = 4)]
+    pub record_point_stride: u32,
+    /// Mission budget [s] (default: the scenario's).
+    #[arg(long)]
+    pub budget_s: Option<f64>,
+    /// How planning time is charged to the mission: measured, none, or a fixed number of seconds.
+    #[arg(long, default_value = "measured", value_parser = parse_charge)]
+    pub compute_charge: ComputeCharge,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_charge(s: &str) -> Result<ComputeCharge, String> {
+    match s {
+        "measured" => Ok(ComputeCharge::Measured),
+        "none" => Ok(ComputeCharge::None),
+        other => other
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .map(ComputeCharge::FixedS)
+            .ok_or_else(|| format!("expected `measured`, `none` or seconds >= 0, got `{other}`")),
+    }
+}
+
+/// Runs the episode the flags describe and writes its results.
+pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    let (scenario, world) = crate::load_world(&args.scenario)?;
+    let seed = args.seed.unwrap_or(scenario.seed);
+    let config = EpisodeConfig {
+        budget_s: args.budget_s,
+        compute_charge: args.compute_charge,
+        ..EpisodeConfig::default()
+    };
+    if args.budget_s.is_some_and(|b| !(b > 0.0)) {
+        return Err(BadInput("--budget-s must be > 0".into()).into());
+    }
+    let (mut planner, planner_config): (Box<dyn Planner>, serde_json::Value) = match args.planner {
+        PlannerKind::Gap => {
+            let cfg = gap::GapConfig::default();
+            let json = serde_json::to_value(&cfg)?;
+            (
+                Box::new(gap::Gap::new(cfg).map_err(|e| BadInput(e.to_string()))?),
+                json,
+            )
+        }
+    };
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let provenance = sim::Provenance::detect(&repo);
+    let out = args.out.clone().unwrap_or_else(|| {
+        let date = provenance
+            .started_utc
+            .get(..10)
+            .unwrap_or("undated")
+            .to_string();
+        PathBuf::from("results").join(format!(
+            "{date}-{}-{}-{}-seed{seed}",
+            provenance.host,
+            scenario.name,
+            planner.name()
+        ))
+    });
+    let file_bytes = std::fs::read(&args.scenario)
+        .with_context(|| format!("reading {}", args.scenario.display()))?;
+    let setup = EpisodeSetup {
+        world: &world,
+        scenario: sim::result::ScenarioInfo {
+            name: scenario.name.clone(),
+            file: args.scenario.display().to_string(),
+            file_hash: blake3::hash(&file_bytes).to_hex().to_string(),
+            mission_budget_s: scenario.mission_budget_s,
+            interior_volume_m3: 0.0,
+            mesh_triangles: world.triangle_count(),
+        },
+        start: Pose::new(
+            glam::DVec3::from(scenario.start.position_m),
+            scenario.start.yaw_rad,
+        ),
+        budget_s: scenario.mission_budget_s,
+        seed,
+        provenance,
+        planner_config,
+        model_hash: None,
+    };
+    let budget = args.budget_s.unwrap_or(scenario.mission_budget_s);
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(budget.ceil() as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} s mission  {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut recorder: Box<dyn sim::Recorder> = match &args.record {
+        Some(path) => {
+            let options = McapOptions {
+                point_stride: args.record_point_stride.max(1),
+                ..McapOptions::default()
+            };
+            let mut r = McapRecorder::create(path, options)?;
+            r.set_metadata("scenario", scenario.name.clone());
+            r.set_metadata("planner", planner.name().to_string());
+            r.set_metadata("seed", seed.to_string());
+            r.set_metadata("commit", setup.provenance.commit.clone());
+            Box::new(r)
+        }
+        None => Box::new(sim::NullRecorder),
+    };
+    let result = sim::run_episode(setup, &config, planner.as_mut(), recorder.as_mut(), |p| {
+        bar.set_position(p.mission_time_s.min(p.budget_s) as u64);
+        bar.set_message(format!(
+            "{:.0} m³ explored, {} paths",
+            p.explored_volume_m3, p.paths_planned
+        ));
+    })?;
+    bar.finish_and_clear();
+    write_results(&out, &result, args)?;
+    println!("{}", summary_line(&result, &out));
+    Ok(())
+}
+
+/// The one-line summary printed after a run.
+pub fn summary_line(r: &EpisodeResult, out: &Path) -> String {
+    format!(
+        "{} {} seed {}: {:?} after {:.1} s mission ({:.1} s flight), explored {:.1} m³ ({:.1}% of {:.0} m³), e_r {:.3} m³/s (flight {:.3}), {} paths, plan median {:.3} ms, {} collisions, {:.1}x real time -> {}",
+        r.scenario.name,
+        r.planner,
+        r.seed,
+        r.termination,
+        r.mission_time_s,
+        r.flight_time_s,
+        r.explored_volume_m3,
+        100.0 * r.coverage_fraction,
+        r.scenario.interior_volume_m3,
+        r.exploration_rate_m3_s,
+        r.exploration_rate_flight_m3_s,
+        r.paths_planned,
+        1e3 * r.compute_time_s.median,
+        r.collisions,
+        r.realtime_factor,
+        out.join("episode.json").display()
+    )
+}
+
+/// Writes `bytes` to `path` atomically (a temporary file in the same folder, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let tmp = path.with_extension("part");
+    let mut f =
+        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    Ok(())
+}
+
+fn write_results(out: &Path, r: &EpisodeResult, args: &RunArgs) -> anyhow::Result<()> {
+    let json = serde_json::to_vec_pretty(r)?;
+    write_atomic(&out.join("episode.json"), &json)?;
+    let command: Vec<String> = std::env::args().collect();
+    let readme = format!(
+        "# {} / {} / seed {}\n\nCommand: `{}`\n\n- commit: {}\n- machine: {} ({}, {} threads, {})\n- started: {}\n- scenario file: {} (blake3 {})\n- MCAP log: {}\n\n{}\n",
+        r.scenario.name,
+        r.planner,
+        r.seed,
+        command.join(" "),
+        r.provenance.commit,
+        r.provenance.host,
+        r.provenance.cpu,
+        r.provenance.threads,
+        r.provenance.os,
+        r.provenance.started_utc,
+        r.scenario.file,
+        r.scenario.file_hash,
+        args.record
+            .as_ref()
+            .map_or("none".to_string(), |p| p.display().to_string()),
+        summary_line(r, out),
+    );
+    write_atomic(&out.join("README.md"), readme.as_bytes())
+}

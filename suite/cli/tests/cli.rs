@@ -1,0 +1,306 @@
+//! End-to-end tests of the `tunnelbench` binary: real short episodes, the files they write,
+//! and exit status 2 with a located message for each class of bad input.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tunnelbench"))
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn t_world() -> PathBuf {
+    repo().join("scenarios/eval/t-junction.yaml")
+}
+
+fn run_ok(args: &[&str]) -> Output {
+    let out = bin().args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "tunnelbench {args:?} failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn episode(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("episode.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn gap_in_the_t_world_explores_without_collision_and_logs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let mcap_path = tmp.path().join("run.mcap");
+    let t = t_world();
+    let o = run_ok(&[
+        "run",
+        "--scenario",
+        t.to_str().unwrap(),
+        "--planner",
+        "gap",
+        "--seed",
+        "1",
+        "--budget-s",
+        "60",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--record",
+        mcap_path.to_str().unwrap(),
+    ]);
+    let line = String::from_utf8_lossy(&o.stdout);
+    assert!(line.contains("t-junction gap seed 1"), "summary: {line}");
+    let e = episode(&out);
+    for key in [
+        "scenario",
+        "planner",
+        "seed",
+        "mission_time_s",
+        "explored_volume_m3",
+        "coverage_fraction",
+        "exploration_rate_m3_s",
+        "exploration_rate_flight_m3_s",
+        "paths_planned",
+        "compute_time_s",
+        "collisions",
+        "termination",
+        "trajectory_hash",
+        "iterations",
+        "volume_series",
+    ] {
+        assert!(e.get(key).is_some(), "episode.json lacks `{key}`");
+    }
+    for key in ["median", "mean", "p95"] {
+        assert!(e["compute_time_s"][key].is_f64(), "compute_time_s.{key}");
+    }
+    assert_eq!(
+        e["collisions"], 0,
+        "termination {}",
+        e["termination_detail"]
+    );
+    assert_eq!(e["seed"], 1);
+    assert!(e["paths_planned"].as_u64().unwrap() >= 5);
+    assert_eq!(
+        e["iterations"].as_array().unwrap().len() as u64,
+        e["paths_planned"].as_u64().unwrap() + u64::from(e["termination"] != "budget")
+    );
+    // Explored volume grows over the mission.
+    let series = e["volume_series"].as_array().unwrap();
+    let first = series.first().unwrap()["explored_volume_m3"]
+        .as_f64()
+        .unwrap();
+    let last = series.last().unwrap()["explored_volume_m3"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        last > first * 1.2 && first > 0.0,
+        "volume {first} -> {last}"
+    );
+    assert!(
+        series
+            .windows(2)
+            .all(|w| w[1]["explored_volume_m3"].as_f64() >= w[0]["explored_volume_m3"].as_f64())
+    );
+    assert!(e["provenance"]["commit"].is_string() && e["config"]["lidar"]["channels"] == 16);
+
+    // The MCAP log reads back with the mcap crate, with every topic present.
+    let bytes = std::fs::read(&mcap_path).unwrap();
+    let mut topics = std::collections::BTreeMap::<String, usize>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        *topics.entry(m.channel.topic.clone()).or_default() += 1;
+        let schema = m.channel.schema.as_ref().unwrap();
+        assert!(
+            schema.name.starts_with("foxglove."),
+            "schema {}",
+            schema.name
+        );
+        let _: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+    }
+    for topic in [
+        "/robot/pose",
+        "/lidar/points",
+        "/planner/path",
+        "/world/mesh",
+    ] {
+        assert!(
+            topics.get(topic).copied().unwrap_or(0) > 0,
+            "no messages on {topic}: {topics:?}"
+        );
+    }
+    assert!(topics["/lidar/points"] >= 500, "{topics:?}");
+}
+
+#[test]
+fn same_seed_gives_the_same_trajectory() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = t_world();
+    let mut hashes = Vec::new();
+    for k in 0..2 {
+        let out = tmp.path().join(format!("r{k}"));
+        run_ok(&[
+            "run",
+            "--scenario",
+            t.to_str().unwrap(),
+            "--seed",
+            "1",
+            "--budget-s",
+            "30",
+            "--compute-charge",
+            "none",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let e = episode(&out);
+        hashes.push((
+            e["trajectory_hash"].as_str().unwrap().to_string(),
+            e["explored_volume_m3"].as_f64().unwrap(),
+        ));
+    }
+    assert_eq!(hashes[0], hashes[1]);
+}
+
+fn fails_with_2(args: &[&str], expect: &[&str]) {
+    let out = bin().args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "args {args:?}: {stderr}");
+    for e in expect {
+        assert!(stderr.contains(e), "stderr lacks `{e}`: {stderr}");
+    }
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+fn scenario_file(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const GOOD: &str = "seed: 1
+mission_budget_s: 100
+start: { position_m: [2, 0, 0], yaw_deg: 0 }
+tunnels:
+  nodes:
+    - { id: a, position_m: [0, 0, 0] }
+    - { id: b, position_m: [20, 0, 0] }
+  segments:
+    - { from: a, to: b, section: { circle: { radius_m: 2.0 } } }
+";
+
+#[test]
+fn bad_input_exits_with_status_2_and_a_location() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let good = scenario_file(d, "good.yaml", GOOD);
+    run_ok(&["validate", good.to_str().unwrap()]);
+
+    let unknown = scenario_file(
+        d,
+        "unknown.yaml",
+        &GOOD.replace("seed: 1", "seed: 1\nsede: 2"),
+    );
+    fails_with_2(
+        &["validate", unknown.to_str().unwrap()],
+        &["unknown.yaml:2:", "sede"],
+    );
+
+    let wrong_type = scenario_file(
+        d,
+        "type.yaml",
+        &GOOD.replace("mission_budget_s: 100", "mission_budget_s: long"),
+    );
+    fails_with_2(
+        &["validate", wrong_type.to_str().unwrap()],
+        &["type.yaml:2:"],
+    );
+
+    let negative = scenario_file(
+        d,
+        "neg.yaml",
+        &GOOD.replace("radius_m: 2.0", "radius_m: -2.0"),
+    );
+    fails_with_2(
+        &["validate", negative.to_str().unwrap()],
+        &["neg.yaml:9:", "radius_m"],
+    );
+
+    let missing = scenario_file(d, "missing.yaml", &GOOD.replace("to: b", "to: c"));
+    fails_with_2(
+        &["validate", missing.to_str().unwrap()],
+        &["missing.yaml:9:", "to"],
+    );
+
+    let outside = scenario_file(
+        d,
+        "outside.yaml",
+        &GOOD.replace("[2, 0, 0], yaw", "[2, 5, 0], yaw"),
+    );
+    fails_with_2(
+        &["validate", outside.to_str().unwrap()],
+        &["outside.yaml:3:", "outside the tunnels"],
+    );
+
+    let touching = scenario_file(
+        d,
+        "touch.yaml",
+        &GOOD.replace("[2, 0, 0], yaw", "[2, 0, 1.6], yaw"),
+    );
+    fails_with_2(
+        &["validate", touching.to_str().unwrap()],
+        &["touch.yaml:3:", "touches a wall"],
+    );
+
+    let no_mesh = scenario_file(
+        d,
+        "nomesh.yaml",
+        "seed: 1\nmission_budget_s: 10\nstart: { position_m: [0, 0, 0], yaw_deg: 0 }\nmesh: { file: nothere.obj }\n",
+    );
+    fails_with_2(&["validate", no_mesh.to_str().unwrap()], &["nothere.obj"]);
+
+    fails_with_2(
+        &["validate", d.join("absent.yaml").to_str().unwrap()],
+        &["absent.yaml"],
+    );
+    fails_with_2(
+        &[
+            "run",
+            "--scenario",
+            good.to_str().unwrap(),
+            "--budget-s",
+            "-1",
+        ],
+        &["budget"],
+    );
+}
+
+#[test]
+fn every_shipped_world_validates_and_renders() {
+    let mut files: Vec<PathBuf> = ["eval", "train"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(repo().join("scenarios").join(d)).unwrap())
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "yaml"))
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 17, "{files:?}");
+    let mut args = vec!["validate".to_string()];
+    args.extend(files.iter().map(|f| f.display().to_string()));
+    run_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let tmp = tempfile::tempdir().unwrap();
+    let png = tmp.path().join("t.png");
+    run_ok(&[
+        "render",
+        t_world().to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+}

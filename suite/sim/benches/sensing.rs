@@ -1,0 +1,70 @@
+//! Criterion benches of the sensing hot path: one full VLP-16 sweep (28,800 rays, one thread)
+//! and its coverage integration, in the T world and the mine world.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use std::path::PathBuf;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use glam::{DVec3, Vec3};
+use sim::{Coverage, Lidar, LidarConfig, Pose, RobotBox, World};
+
+fn world(name: &str) -> (World, Pose) {
+    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios/eval")
+        .join(name);
+    let scenario = scenario::load(&file).unwrap();
+    let world = World::from_scenario(&scenario, &RobotBox::default()).unwrap();
+    let start = Pose::new(
+        DVec3::from(scenario.start.position_m),
+        scenario.start.yaw_rad,
+    );
+    (world, start)
+}
+
+fn sensing(c: &mut Criterion) {
+    let lidar = Lidar::new(LidarConfig::default()).unwrap();
+    for name in ["t-junction.yaml", "mine.yaml"] {
+        let (world, pose) = world(name);
+        let label = name.trim_end_matches(".yaml");
+        c.bench_function(&format!("sweep_1thread/{label}"), |b| {
+            b.iter(|| lidar.sweep(&world, &pose, 0, false));
+        });
+        c.bench_function(&format!("sweep_parallel/{label}"), |b| {
+            b.iter(|| lidar.sweep(&world, &pose, 0, true));
+        });
+        let ranges = lidar.sweep(&world, &pose, 0, false);
+        let origin = pose.position_m.as_vec3();
+        let (s, co) = (pose.yaw_rad as f32).sin_cos();
+        let ends: Vec<Vec3> = lidar
+            .directions_body()
+            .iter()
+            .zip(&ranges)
+            .map(|(d, r)| {
+                origin + Vec3::new(co * d.x - s * d.y, s * d.x + co * d.y, d.z) * r.unwrap_or(100.0)
+            })
+            .collect();
+        let mut cov = Coverage::new(&world, 0.2);
+        for (mode, parallel) in [("1thread", false), ("parallel", true)] {
+            // A fresh grid each time: every voxel of the sweep is new (the costly case).
+            c.bench_function(&format!("coverage_{mode}/{label}"), |b| {
+                b.iter_custom(|iters| {
+                    let mut total = std::time::Duration::ZERO;
+                    for _ in 0..iters {
+                        cov.clear_observed();
+                        let t = std::time::Instant::now();
+                        std::hint::black_box(cov.integrate(origin, &ends, parallel));
+                        total += t.elapsed();
+                    }
+                    total
+                });
+            });
+        }
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20);
+    targets = sensing
+}
+criterion_main!(benches);

@@ -1,0 +1,431 @@
+//! Ground-truth coverage: a dense 0.2 m voxel grid of every voxel a LiDAR ray passed through
+//! or hit, the world's interior on the same grid, and explored volume over time.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use glam::{IVec3, UVec3, Vec3};
+use rayon::prelude::*;
+
+use crate::world::{RayCaster, World};
+
+/// A dense bit grid of voxels over an axis-aligned box.
+#[derive(Debug)]
+struct BitGrid {
+    words: Vec<AtomicU64>,
+}
+
+impl BitGrid {
+    fn new(len: usize) -> Self {
+        BitGrid {
+            words: (0..len.div_ceil(64)).map(|_| AtomicU64::new(0)).collect(),
+        }
+    }
+
+    fn get(&self, i: usize) -> bool {
+        self.words[i / 64].load(Ordering::Relaxed) & (1 << (i % 64)) != 0
+    }
+
+    /// Sets bit `i`; true if it was clear before.
+    fn set(&self, i: usize) -> bool {
+        let word = &self.words[i / 64];
+        let mask = 1 << (i % 64);
+        // A plain load first: most voxels a ray visits are already set.
+        word.load(Ordering::Relaxed) & mask == 0
+            && word.fetch_or(mask, Ordering::Relaxed) & mask == 0
+    }
+
+    #[cfg(test)]
+    fn count(&self) -> u64 {
+        self.words
+            .iter()
+            .map(|w| u64::from(w.load(Ordering::Relaxed).count_ones()))
+            .sum()
+    }
+}
+
+/// Explored voxels of a world, with its interior for `coverage_fraction`.
+#[derive(Debug)]
+pub struct Coverage {
+    origin: Vec3,
+    voxel_m: f32,
+    dims: UVec3,
+    observed: BitGrid,
+    interior: BitGrid,
+    observed_count: u64,
+    observed_interior_count: u64,
+    interior_count: u64,
+}
+
+impl Coverage {
+    /// The grid over the world's bounds (plus one voxel), with the interior marked: a voxel is
+    /// interior when its centre is in free space (parity of crossings along vertical rays).
+    pub fn new(world: &World, voxel_m: f32) -> Self {
+        let (lo, hi) = world.bounds();
+        let origin = lo - Vec3::splat(voxel_m);
+        let dims = ((hi - origin) / voxel_m).ceil().as_uvec3() + UVec3::ONE;
+        let len = dims.x as usize * dims.y as usize * dims.z as usize;
+        let mut grid = Coverage {
+            origin,
+            voxel_m,
+            dims,
+            observed: BitGrid::new(len),
+            interior: BitGrid::new(len),
+            observed_count: 0,
+            observed_interior_count: 0,
+            interior_count: 0,
+        };
+        grid.mark_interior(world);
+        grid
+    }
+
+    fn mark_interior(&mut self, world: &World) {
+        let (dims, origin, h) = (self.dims, self.origin, self.voxel_m);
+        let bottom = origin.z - 1.0;
+        let top = origin.z + dims.z as f32 * h + 1.0;
+        let interior = &self.interior;
+        let count: u64 = (0..dims.y)
+            .into_par_iter()
+            .map(|y| {
+                let mut n = 0u64;
+                let mut crossings = Vec::new();
+                for x in 0..dims.x {
+                    let cx = origin.x + (x as f32 + 0.5) * h;
+                    let cy = origin.y + (y as f32 + 0.5) * h;
+                    crossings.clear();
+                    let mut z = bottom;
+                    while let Some(t) = world.cast(Vec3::new(cx, cy, z), Vec3::Z, top - z) {
+                        crossings.push(z + t);
+                        z += t + 1e-4;
+                    }
+                    // An odd count means the column grazed an edge: leave it out rather than
+                    // fill it wrongly.
+                    if crossings.len() % 2 == 1 {
+                        continue;
+                    }
+                    for pair in crossings.chunks_exact(2) {
+                        let z0 = ((pair[0] - origin.z) / h - 0.5).ceil().max(0.0) as u32;
+                        let z1 = ((pair[1] - origin.z) / h - 0.5).floor();
+                        if z1 < 0.0 {
+                            continue;
+                        }
+                        for zi in z0..=(z1 as u32).min(dims.z - 1) {
+                            let i = self.index(UVec3::new(x, y, zi));
+                            n += u64::from(interior.set(i));
+                        }
+                    }
+                }
+                n
+            })
+            .sum();
+        self.interior_count = count;
+    }
+
+    fn index(&self, v: UVec3) -> usize {
+        (v.z as usize * self.dims.y as usize + v.y as usize) * self.dims.x as usize + v.x as usize
+    }
+
+    fn voxel_of(&self, p: Vec3) -> IVec3 {
+        ((p - self.origin) / self.voxel_m).floor().as_ivec3()
+    }
+
+    fn in_grid(&self, v: IVec3) -> bool {
+        v.cmpge(IVec3::ZERO).all() && v.as_uvec3().cmplt(self.dims).all()
+    }
+
+    /// Forgets every observation (the interior stays).
+    pub fn clear_observed(&mut self) {
+        for w in &mut self.observed.words {
+            *w.get_mut() = 0;
+        }
+        self.observed_count = 0;
+        self.observed_interior_count = 0;
+    }
+
+    /// Volume of one voxel [m³].
+    pub fn voxel_volume_m3(&self) -> f64 {
+        f64::from(self.voxel_m).powi(3)
+    }
+
+    /// Explored volume: voxels any ray passed through or hit [m³].
+    pub fn explored_volume_m3(&self) -> f64 {
+        self.observed_count as f64 * self.voxel_volume_m3()
+    }
+
+    /// The world's interior volume on this grid [m³].
+    pub fn interior_volume_m3(&self) -> f64 {
+        self.interior_count as f64 * self.voxel_volume_m3()
+    }
+
+    /// Fraction of the interior voxels that were observed (0..=1).
+    pub fn coverage_fraction(&self) -> f64 {
+        if self.interior_count == 0 {
+            0.0
+        } else {
+            self.observed_interior_count as f64 / self.interior_count as f64
+        }
+    }
+
+    /// Is the voxel containing `p` observed?
+    pub fn is_observed(&self, p: Vec3) -> bool {
+        let v = self.voxel_of(p);
+        self.in_grid(v) && self.observed.get(self.index(v.as_uvec3()))
+    }
+
+    /// Is the voxel containing `p` interior?
+    pub fn is_interior(&self, p: Vec3) -> bool {
+        let v = self.voxel_of(p);
+        self.in_grid(v) && self.interior.get(self.index(v.as_uvec3()))
+    }
+
+    /// The interior projected along `axis` (0 = x, 1 = y, 2 = z) onto the other two axes, in
+    /// their order: per cell, the lowest interior voxel index along `axis` (for drawing views).
+    pub fn interior_projection(&self, axis: usize) -> Projection {
+        let axis = axis.min(2);
+        let (a, b) = match axis {
+            0 => (1, 2),
+            1 => (0, 2),
+            _ => (0, 1),
+        };
+        let dims = self.dims;
+        let mut lowest = vec![None; dims[a] as usize * dims[b] as usize];
+        for z in 0..dims.z {
+            for y in 0..dims.y {
+                for x in 0..dims.x {
+                    let v = UVec3::new(x, y, z);
+                    if self.interior.get(self.index(v)) {
+                        let cell = &mut lowest[v[b] as usize * dims[a] as usize + v[a] as usize];
+                        let along = v[axis];
+                        if cell.is_none_or(|c| along < c) {
+                            *cell = Some(along);
+                        }
+                    }
+                }
+            }
+        }
+        Projection {
+            origin_m: [self.origin[a], self.origin[b]],
+            depth_origin_m: self.origin[axis],
+            voxel_m: self.voxel_m,
+            width: dims[a],
+            height: dims[b],
+            lowest,
+        }
+    }
+
+    /// Marks the voxels of every ray `origin → end` (the end voxel included). Returns the
+    /// number of newly observed voxels. Runs in parallel over rays; the result does not
+    /// depend on the thread count.
+    pub fn integrate(&mut self, origin: Vec3, ends: &[Vec3], parallel: bool) -> u64 {
+        let this = &*self;
+        let walk = |e: &Vec3| this.walk(origin, *e);
+        let (new, new_interior) = if parallel {
+            ends.par_iter()
+                .with_min_len(512)
+                .map(walk)
+                .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+        } else {
+            ends.iter()
+                .map(walk)
+                .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+        };
+        self.observed_count += new;
+        self.observed_interior_count += new_interior;
+        new
+    }
+
+    /// Amanatides–Woo traversal of the segment `a → b`, clipped to the grid.
+    fn walk(&self, a: Vec3, b: Vec3) -> (u64, u64) {
+        let dims = self.dims.as_vec3();
+        // Segment in voxel units.
+        let pa = (a - self.origin) / self.voxel_m;
+        let pb = (b - self.origin) / self.voxel_m;
+        let d = pb - pa;
+        // Clip to [0, dims] (slab test) so every visited voxel is inside the grid.
+        let (mut t0, mut t1) = (0.0f32, 1.0f32);
+        for k in 0..3 {
+            if d[k].abs() < 1e-12 {
+                if pa[k] < 0.0 || pa[k] >= dims[k] {
+                    return (0, 0);
+                }
+            } else {
+                let (mut ta, mut tb) = ((0.0 - pa[k]) / d[k], (dims[k] - pa[k]) / d[k]);
+                if ta > tb {
+                    std::mem::swap(&mut ta, &mut tb);
+                }
+                t0 = t0.max(ta);
+                t1 = t1.min(tb);
+            }
+        }
+        if t0 > t1 {
+            return (0, 0);
+        }
+        let start = pa + d * t0;
+        let max_v = self.dims.as_ivec3() - IVec3::ONE;
+        let mut v = start.floor().as_ivec3().clamp(IVec3::ZERO, max_v);
+        let end = (pa + d * t1).floor().as_ivec3().clamp(IVec3::ZERO, max_v);
+        let step = IVec3::new(sign(d.x), sign(d.y), sign(d.z));
+        let inv = Vec3::new(1.0 / d.x.abs(), 1.0 / d.y.abs(), 1.0 / d.z.abs());
+        // Parameter (in units of the whole segment) at which each axis crosses its next face.
+        let next_face = |k: usize| -> f32 {
+            if step[k] == 0 {
+                f32::INFINITY
+            } else {
+                let face = if step[k] > 0 {
+                    v[k] as f32 + 1.0
+                } else {
+                    v[k] as f32
+                };
+                (face - pa[k]).abs() * inv[k]
+            }
+        };
+        let mut t_max = Vec3::new(next_face(0), next_face(1), next_face(2));
+        let t_delta = Vec3::new(
+            if step.x == 0 { f32::INFINITY } else { inv.x },
+            if step.y == 0 { f32::INFINITY } else { inv.y },
+            if step.z == 0 { f32::INFINITY } else { inv.z },
+        );
+        let (sx, sy) = (
+            self.dims.x as isize,
+            self.dims.x as isize * self.dims.y as isize,
+        );
+        let stride = [1, sx, sy];
+        let mut idx = self.index(v.as_uvec3()) as isize;
+        let (mut new, mut new_interior) = (0u64, 0u64);
+        // Bounded by the number of faces the segment can cross.
+        let max_steps = (end - v).abs().element_sum() + 3;
+        for _ in 0..=max_steps {
+            if self.observed.set(idx as usize) {
+                new += 1;
+                new_interior += u64::from(self.interior.get(idx as usize));
+            }
+            if v == end {
+                break;
+            }
+            let k = if t_max.x < t_max.y {
+                if t_max.x < t_max.z { 0 } else { 2 }
+            } else if t_max.y < t_max.z {
+                1
+            } else {
+                2
+            };
+            if t_max[k] > t1 {
+                break;
+            }
+            v[k] += step[k];
+            if v[k] < 0 || v[k] > max_v[k] {
+                break;
+            }
+            idx += stride[k] * step[k] as isize;
+            t_max[k] += t_delta[k];
+        }
+        (new, new_interior)
+    }
+}
+
+/// A 2D projection of the interior (see [`Coverage::interior_projection`]).
+#[derive(Debug, Clone)]
+pub struct Projection {
+    /// World coordinates of the grid corner on the two kept axes [m].
+    pub origin_m: [f32; 2],
+    /// World coordinate of voxel 0 along the dropped axis [m].
+    pub depth_origin_m: f32,
+    /// Voxel size [m].
+    pub voxel_m: f32,
+    /// Cells along the first kept axis.
+    pub width: u32,
+    /// Cells along the second kept axis.
+    pub height: u32,
+    /// Row-major (`row * width + col`): lowest interior voxel index along the dropped axis.
+    pub lowest: Vec<Option<u32>>,
+}
+
+fn sign(x: f32) -> i32 {
+    if x > 0.0 {
+        1
+    } else if x < 0.0 {
+        -1
+    } else {
+        0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::tests::box_room;
+    use proptest::prelude::*;
+
+    fn grid() -> Coverage {
+        let world = World::new(box_room([6.0, 4.0, 3.0])).unwrap();
+        Coverage::new(&world, 0.2)
+    }
+
+    #[test]
+    fn interior_of_a_box_room() {
+        let cov = grid();
+        // 6 x 4 x 3 m = 72 m³ = 9000 voxels of 0.2 m.
+        let v = cov.interior_volume_m3();
+        assert!((v - 72.0).abs() < 72.0 * 0.03, "interior {v} m³");
+        assert!(cov.is_interior(Vec3::new(3.0, 2.0, 1.5)));
+        assert!(!cov.is_interior(Vec3::new(3.0, 2.0, 3.3)));
+    }
+
+    #[test]
+    fn a_ray_marks_exactly_its_voxels() {
+        let mut cov = grid();
+        let new = cov.integrate(Vec3::new(0.5, 0.5, 0.5), &[Vec3::new(2.5, 0.5, 0.5)], false);
+        assert_eq!(new, 11, "0.4 .. 2.6 in x covers 11 voxels");
+        assert!(cov.is_observed(Vec3::new(1.5, 0.5, 0.5)));
+        assert!(!cov.is_observed(Vec3::new(1.5, 0.9, 0.5)));
+    }
+
+    /// Dense reference: every voxel a finely sampled segment passes through.
+    fn dense(cov: &Coverage, a: Vec3, b: Vec3) -> std::collections::BTreeSet<usize> {
+        let n = 20_000;
+        (0..=n)
+            .filter_map(|i| {
+                let p = a + (b - a) * (i as f32 / n as f32);
+                let v = cov.voxel_of(p);
+                cov.in_grid(v).then(|| cov.index(v.as_uvec3()))
+            })
+            .collect()
+    }
+
+    fn pt() -> impl Strategy<Value = Vec3> {
+        (-1.0..7.0f32, -1.0..5.0f32, -1.0..4.0f32).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        #[test]
+        fn traversal_matches_dense_sampling(a in pt(), b in pt()) {
+            let mut cov = grid();
+            cov.integrate(a, &[b], false);
+            let reference = dense(&cov, a, b);
+            let marked: std::collections::BTreeSet<usize> =
+                (0..cov.dims.x as usize * cov.dims.y as usize * cov.dims.z as usize)
+                    .filter(|&i| cov.observed.get(i))
+                    .collect();
+            // Dense sampling can miss a voxel the segment only clips at a corner; DDA never
+            // marks a voxel the segment does not touch.
+            let missed: Vec<_> = reference.difference(&marked).collect();
+            prop_assert!(missed.is_empty(), "DDA missed {missed:?}");
+            let extra = marked.difference(&reference).count();
+            prop_assert!(extra <= 2, "{extra} voxels beyond the dense reference");
+        }
+
+        #[test]
+        fn coverage_never_decreases(rays in proptest::collection::vec((pt(), pt()), 1..20)) {
+            let mut cov = grid();
+            let mut last = 0.0;
+            for (a, b) in rays {
+                cov.integrate(a, &[b], true);
+                let v = cov.explored_volume_m3();
+                prop_assert!(v >= last);
+                prop_assert!(cov.coverage_fraction() <= 1.0);
+                prop_assert_eq!(cov.observed.count(), cov.observed_count, "running count drifted");
+                last = v;
+            }
+        }
+    }
+}

@@ -1,0 +1,51 @@
+//! The `Recorder` observer: hooks the episode calls as it runs, all defaulting to no-ops.
+//! `McapRecorder` (module `mcap_log`) writes them to an MCAP file Foxglove can open.
+
+use scenario::SurfaceMesh;
+
+use crate::frames::Pose;
+use crate::lidar::Scan;
+use crate::planner::Plan;
+
+/// Why a recorder could not record (the episode stops: lost data is an error).
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// Writing the log failed.
+    #[error("cannot write the log {path}: {message}")]
+    Write {
+        /// The log file.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+}
+
+/// Observer of an episode. Every hook has a no-op default.
+pub trait Recorder {
+    /// The world's surface, once at the start.
+    fn world(&mut self, _mesh: &SurfaceMesh) -> Result<(), RecordError> {
+        Ok(())
+    }
+    /// The robot's pose at mission time `time_s` (called at the physics rate, decimate inside).
+    fn pose(&mut self, _time_s: f64, _pose: &Pose) -> Result<(), RecordError> {
+        Ok(())
+    }
+    /// A LiDAR scan (body-frame points with the scan pose).
+    fn scan(&mut self, _scan: &Scan) -> Result<(), RecordError> {
+        Ok(())
+    }
+    /// A plan returned by the planner at mission time `time_s`.
+    fn plan(&mut self, _time_s: f64, _plan: &Plan) -> Result<(), RecordError> {
+        Ok(())
+    }
+    /// The episode ended; flush everything.
+    fn finish(&mut self) -> Result<(), RecordError> {
+        Ok(())
+    }
+}
+
+/// A recorder that records nothing.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NullRecorder;
+
+impl Recorder for NullRecorder {}

@@ -1,0 +1,299 @@
+//! `EpisodeResult`: everything one episode measured, as written to `episode.json`, plus the
+//! provenance (commit, machine) and the exploration-rate definition of paper-notes.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::episode::EpisodeConfig;
+use crate::frames::Pose;
+
+/// Version of the `episode.json` layout; bump on any incompatible change.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Why an episode ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// The mission budget (mission time) ran out.
+    Budget,
+    /// The planner reported exploration complete.
+    Done,
+    /// No new explored volume for the stall window.
+    Stall,
+    /// The robot box touched a wall.
+    Collision,
+    /// The planner returned an error.
+    PlannerError,
+}
+
+/// Summary statistics of a set of durations [s].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimeStats {
+    /// Median [s].
+    pub median: f64,
+    /// Mean [s].
+    pub mean: f64,
+    /// 95th percentile (nearest rank) [s].
+    pub p95: f64,
+    /// Maximum [s].
+    pub max: f64,
+    /// Number of samples.
+    pub count: usize,
+}
+
+impl TimeStats {
+    /// Statistics of `samples` (all zero when empty).
+    pub fn of(samples: &[f64]) -> Self {
+        if samples.is_empty() {
+            return TimeStats::default();
+        }
+        let mut s = samples.to_vec();
+        s.sort_by(f64::total_cmp);
+        let n = s.len();
+        let median = if n % 2 == 1 {
+            s[n / 2]
+        } else {
+            (s[n / 2 - 1] + s[n / 2]) / 2.0
+        };
+        let rank = ((0.95 * n as f64).ceil() as usize).clamp(1, n) - 1;
+        TimeStats {
+            median,
+            mean: s.iter().sum::<f64>() / n as f64,
+            p95: s[rank],
+            max: s[n - 1],
+            count: n,
+        }
+    }
+}
+
+/// One planning call.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    /// 0-based index of the call.
+    pub index: usize,
+    /// Mission time when the call started [s].
+    pub mission_time_s: f64,
+    /// Flight time when the call started [s].
+    pub flight_time_s: f64,
+    /// Measured wall-clock duration of `plan()` [s].
+    pub compute_time_s: f64,
+    /// Time charged to the mission as hover [s] (per `compute_charge`).
+    pub charged_time_s: f64,
+    /// Robot pose at the call.
+    pub pose: Pose,
+    /// Length of the returned path [m].
+    pub path_length_m: f64,
+    /// Waypoints in the returned path.
+    pub waypoints: usize,
+    /// Candidate paths the planner reported.
+    pub candidates: usize,
+    /// Explored volume at the call [m³].
+    pub explored_volume_m3: f64,
+    /// Planner said done.
+    pub done: bool,
+    /// Planner error, if any.
+    pub error: Option<String>,
+}
+
+/// One sample of explored volume over time (one per LiDAR sweep and per planning call).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VolumeSample {
+    /// Mission time [s].
+    pub mission_time_s: f64,
+    /// Flight time [s].
+    pub flight_time_s: f64,
+    /// Explored volume [m³].
+    pub explored_volume_m3: f64,
+}
+
+/// Where and with what a result was produced.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// `git rev-parse HEAD` of the suite (with `-dirty` if the tree had changes), or `unknown`.
+    pub commit: String,
+    /// Host name.
+    pub host: String,
+    /// CPU model.
+    pub cpu: String,
+    /// Logical CPUs.
+    pub threads: usize,
+    /// OS and architecture.
+    pub os: String,
+    /// tunnelbench version.
+    pub version: String,
+    /// UTC time the episode started (RFC 3339).
+    pub started_utc: String,
+}
+
+impl Provenance {
+    /// Reads the machine and the repository commit (best effort; never fails).
+    pub fn detect(repo: &Path) -> Self {
+        let run = |cmd: &str, args: &[&str]| {
+            std::process::Command::new(cmd)
+                .args(args)
+                .current_dir(repo)
+                .output()
+                .ok()
+                .filter(|o| o.status.success())
+                .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        };
+        let mut commit = run("git", &["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
+        if run("git", &["status", "--porcelain", "--untracked-files=no"])
+            .is_some_and(|s| !s.is_empty())
+        {
+            commit.push_str("-dirty");
+        }
+        let cpu = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .and_then(|l| l.split(':').nth(1))
+                    .map(|m| m.trim().to_string())
+            })
+            .unwrap_or_else(|| "unknown".into());
+        Provenance {
+            commit,
+            host: run("hostname", &[]).unwrap_or_else(|| "unknown".into()),
+            cpu,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            started_utc: run("date", &["-u", "+%Y-%m-%dT%H:%M:%SZ"]).unwrap_or_default(),
+        }
+    }
+}
+
+/// The scenario as recorded in a result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScenarioInfo {
+    /// Scenario name.
+    pub name: String,
+    /// Scenario file as given.
+    pub file: String,
+    /// blake3 of the scenario file's bytes.
+    pub file_hash: String,
+    /// Mission budget used [s].
+    pub mission_budget_s: f64,
+    /// Interior volume of the world on the coverage grid [m³].
+    pub interior_volume_m3: f64,
+    /// Triangles in the world mesh.
+    pub mesh_triangles: usize,
+}
+
+/// Everything an episode measured. Written as `episode.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeResult {
+    /// Layout version ([`SCHEMA_VERSION`]).
+    pub schema_version: u32,
+    /// The world.
+    pub scenario: ScenarioInfo,
+    /// Planner name.
+    pub planner: String,
+    /// Planner configuration as the planner reports it (JSON).
+    pub planner_config: serde_json::Value,
+    /// blake3 of the model file, for learned planners.
+    pub model_hash: Option<String>,
+    /// Episode seed.
+    pub seed: u64,
+    /// Full effective episode configuration.
+    pub config: EpisodeConfig,
+    /// Commit and machine.
+    pub provenance: Provenance,
+    /// Mission time at the end (flight + charged compute) [s].
+    pub mission_time_s: f64,
+    /// Flight time at the end [s].
+    pub flight_time_s: f64,
+    /// Final explored volume [m³].
+    pub explored_volume_m3: f64,
+    /// Explored fraction of the interior (0..=1).
+    pub coverage_fraction: f64,
+    /// e_r = V(t*) / t*, t* = first mission time with 99% of the final volume [m³/s].
+    pub exploration_rate_m3_s: f64,
+    /// The same with flight time only (deterministic) [m³/s].
+    pub exploration_rate_flight_m3_s: f64,
+    /// Number of `plan()` calls that returned a path.
+    pub paths_planned: usize,
+    /// Statistics of `plan()` wall time [s].
+    pub compute_time_s: TimeStats,
+    /// Statistics of `observe()` wall time (map building) [s].
+    pub mapping_time_s: TimeStats,
+    /// Collisions counted (an episode ends at the first).
+    pub collisions: usize,
+    /// Why the episode ended.
+    pub termination: Termination,
+    /// Human-readable detail of the termination.
+    pub termination_detail: String,
+    /// blake3 over the flown pose sequence (every physics step): equal for equal runs.
+    pub trajectory_hash: String,
+    /// Total path length flown [m].
+    pub distance_flown_m: f64,
+    /// Wall-clock duration of the episode [s].
+    pub wall_time_s: f64,
+    /// Mission seconds simulated per wall second.
+    pub realtime_factor: f64,
+    /// One record per `plan()` call.
+    pub iterations: Vec<IterationRecord>,
+    /// Explored volume over time.
+    pub volume_series: Vec<VolumeSample>,
+    /// Robot poses at 1 Hz of flight time, with their mission time [s].
+    pub trajectory: Vec<(f64, Pose)>,
+}
+
+/// Exploration rates `(with compute, flight only)` of a volume series: V(t*) / t*, t* the
+/// first sample reaching 99% of the final volume.
+pub fn exploration_rates(series: &[VolumeSample]) -> (f64, f64) {
+    let Some(last) = series.last() else {
+        return (0.0, 0.0);
+    };
+    let target = 0.99 * last.explored_volume_m3;
+    let Some(s) = series
+        .iter()
+        .find(|s| s.explored_volume_m3 >= target && s.mission_time_s > 0.0)
+    else {
+        return (0.0, 0.0);
+    };
+    let rate = |t: f64| {
+        if t > 0.0 {
+            s.explored_volume_m3 / t
+        } else {
+            0.0
+        }
+    };
+    (rate(s.mission_time_s), rate(s.flight_time_s))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn time_stats_by_hand() {
+        let s = TimeStats::of(&[4.0, 1.0, 3.0, 2.0]);
+        assert_eq!(s.median, 2.5);
+        assert_eq!(s.mean, 2.5);
+        assert_eq!(s.p95, 4.0);
+        assert_eq!(s.max, 4.0);
+        let s = TimeStats::of(&(1..=100).map(f64::from).collect::<Vec<_>>());
+        assert_eq!(s.p95, 95.0);
+    }
+
+    #[test]
+    fn rate_ignores_the_stall_tail() {
+        let sample = |t: f64, v: f64| VolumeSample {
+            mission_time_s: t,
+            flight_time_s: t / 2.0,
+            explored_volume_m3: v,
+        };
+        let series = vec![
+            sample(0.0, 0.0),
+            sample(10.0, 50.0),
+            sample(20.0, 100.0),
+            sample(80.0, 100.0),
+        ];
+        let (e, f) = exploration_rates(&series);
+        assert_eq!(e, 5.0);
+        assert_eq!(f, 10.0);
+    }
+}

@@ -1,0 +1,232 @@
+//! The ground-truth world: the scenario's surface as a parry3d `TriMesh` for ray casts, an
+//! inside test, and the robot-box collision query. Only the harness uses it, never a planner.
+
+use glam::{DVec3, Vec3};
+use parry3d::math::Pose as ParryPose;
+use parry3d::query::{Ray, RayCast};
+use parry3d::shape::{Cuboid, TriMesh};
+use scenario::{Scenario, ScenarioError, SurfaceMesh};
+use serde::{Deserialize, Serialize};
+
+use crate::frames::Pose;
+
+/// Anything that can answer "how far along this ray is the first surface?".
+///
+/// One required method; the LiDAR and the coverage grid are generic over it, so a faster
+/// caster (Embree, a custom BVH) can be dropped in behind a cargo feature.
+pub trait RayCaster: Sync {
+    /// Distance [m] along the unit direction `dir` to the first surface within `max_m`.
+    fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<f32>;
+}
+
+/// The robot's collision box, centred on the body origin and yawed with it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotBox {
+    /// Full size along body x, y, z [m]; the paper's training robot is 1.4 x 1.4 x 0.5.
+    pub size_m: [f64; 3],
+}
+
+impl Default for RobotBox {
+    fn default() -> Self {
+        RobotBox {
+            size_m: [1.4, 1.4, 0.5],
+        }
+    }
+}
+
+/// Why a world could not be built from a scenario.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    /// The scenario itself (or its start pose) is wrong.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// parry3d refused the mesh.
+    #[error("the world mesh is unusable: {0}")]
+    Mesh(String),
+}
+
+/// The world surface with its acceleration structure.
+pub struct World {
+    mesh: TriMesh,
+    surface: SurfaceMesh,
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World")
+            .field("triangles", &self.surface.triangles.len())
+            .field("lo", &self.lo)
+            .field("hi", &self.hi)
+            .finish()
+    }
+}
+
+/// A fixed, slightly tilted direction for parity tests, so rays never run along a wall.
+const PARITY_DIR: Vec3 = Vec3::new(0.012_345, 0.037_1, 0.999_237);
+
+impl World {
+    /// A world from a surface mesh.
+    pub fn new(surface: SurfaceMesh) -> Result<Self, WorldError> {
+        let (lo, hi) = surface
+            .bounds()
+            .ok_or_else(|| WorldError::Mesh("the mesh has no vertices".into()))?;
+        let vertices = surface.vertices.iter().map(|v| Vec3::from(*v)).collect();
+        let mesh = TriMesh::new(vertices, surface.triangles.clone())
+            .map_err(|e| WorldError::Mesh(format!("{e:?}")))?;
+        Ok(World {
+            mesh,
+            surface,
+            lo: Vec3::from(lo),
+            hi: Vec3::from(hi),
+        })
+    }
+
+    /// Builds the scenario's surface and checks that the start pose is inside a tunnel with
+    /// room for the robot box.
+    pub fn from_scenario(scenario: &Scenario, robot: &RobotBox) -> Result<Self, WorldError> {
+        let world = World::new(scenario::geometry::surface_mesh(scenario)?)?;
+        world.check_start(scenario, robot)?;
+        Ok(world)
+    }
+
+    /// The start-pose check of [`World::from_scenario`].
+    pub fn check_start(&self, scenario: &Scenario, robot: &RobotBox) -> Result<(), ScenarioError> {
+        let start = Pose::new(
+            DVec3::from(scenario.start.position_m),
+            scenario.start.yaw_rad,
+        );
+        let bad = |message: String| {
+            ScenarioError::invalid(
+                &scenario.path,
+                scenario.start_pos,
+                "start.position_m",
+                message,
+            )
+        };
+        if !self.contains_point(start.position_m) {
+            return Err(bad(format!(
+                "the start position {:?} is outside the tunnels (in rock or outside the world)",
+                scenario.start.position_m
+            )));
+        }
+        if !self.robot_box_free(&start, robot) {
+            return Err(bad(format!(
+                "the robot box {:?} m at the start pose touches a wall; move the start or widen the tunnel",
+                robot.size_m
+            )));
+        }
+        Ok(())
+    }
+
+    /// The surface mesh (for logs and figures).
+    pub fn surface(&self) -> &SurfaceMesh {
+        &self.surface
+    }
+
+    /// Axis-aligned bounds of the surface [m].
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        (self.lo, self.hi)
+    }
+
+    /// Number of triangles of the surface.
+    pub fn triangle_count(&self) -> usize {
+        self.surface.triangles.len()
+    }
+
+    /// Is `p` in free space (inside the closed surface)? Parity of crossings along a ray.
+    pub fn contains_point(&self, p: DVec3) -> bool {
+        let dir = PARITY_DIR.normalize();
+        let mut origin = p.as_vec3();
+        let mut crossings = 0u32;
+        let far = (self.hi - self.lo).length() + 1.0;
+        while let Some(t) = self.cast(origin, dir, far) {
+            crossings += 1;
+            origin += dir * (t + 1e-4);
+            if crossings > 10_000 {
+                break;
+            }
+        }
+        crossings % 2 == 1
+    }
+
+    /// Is the yawed robot box at `pose` entirely in free space (no wall contact)?
+    pub fn robot_box_free(&self, pose: &Pose, robot: &RobotBox) -> bool {
+        let half = (DVec3::from(robot.size_m) / 2.0).as_vec3();
+        let cuboid = Cuboid::new(half);
+        let box_pose = ParryPose::from_parts(
+            pose.position_m.as_vec3(),
+            glam::Quat::from_rotation_z(pose.yaw_rad as f32),
+        );
+        let touching =
+            parry3d::query::intersection_test(&ParryPose::IDENTITY, &self.mesh, &box_pose, &cuboid)
+                .map(|i| i.intersecting)
+                // Unsupported cannot happen for a trimesh against a cuboid; count it as a collision.
+                .unwrap_or(true);
+        !touching && self.contains_point(pose.position_m)
+    }
+}
+
+impl RayCaster for World {
+    fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<f32> {
+        let ray = Ray::new(origin, dir);
+        self.mesh.cast_local_ray(&ray, max_m, false)
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A closed axis-aligned box room `[0, size]`, triangles facing inwards.
+    pub(crate) fn box_room(size: [f32; 3]) -> SurfaceMesh {
+        let [x, y, z] = size;
+        let vertices = vec![
+            [0.0, 0.0, 0.0],
+            [x, 0.0, 0.0],
+            [x, y, 0.0],
+            [0.0, y, 0.0],
+            [0.0, 0.0, z],
+            [x, 0.0, z],
+            [x, y, z],
+            [0.0, y, z],
+        ];
+        let quads = [
+            [0, 1, 2, 3],
+            [4, 7, 6, 5],
+            [0, 4, 5, 1],
+            [1, 5, 6, 2],
+            [2, 6, 7, 3],
+            [3, 7, 4, 0],
+        ];
+        let triangles = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        SurfaceMesh {
+            vertices,
+            triangles,
+        }
+    }
+
+    #[test]
+    fn box_room_queries() {
+        let world = World::new(box_room([10.0, 4.0, 3.0])).unwrap();
+        let t = world
+            .cast(Vec3::new(1.0, 2.0, 1.5), Vec3::X, 100.0)
+            .unwrap();
+        assert!((t - 9.0).abs() < 1e-5);
+        assert!(world.contains_point(DVec3::new(5.0, 2.0, 1.5)));
+        assert!(!world.contains_point(DVec3::new(-1.0, 2.0, 1.5)));
+        assert!(!world.contains_point(DVec3::new(5.0, 2.0, 3.5)));
+        let robot = RobotBox::default();
+        assert!(world.robot_box_free(&Pose::new(DVec3::new(5.0, 2.0, 1.5), 0.3), &robot));
+        // 0.6 m from the wall: the 1.4 m box (half 0.7) touches it; yawed 45 deg, even more so.
+        assert!(!world.robot_box_free(&Pose::new(DVec3::new(5.0, 0.6, 1.5), 0.0), &robot));
+        assert!(world.robot_box_free(&Pose::new(DVec3::new(5.0, 0.8, 1.5), 0.0), &robot));
+        assert!(!world.robot_box_free(&Pose::new(DVec3::new(5.0, 0.8, 1.5), 0.785), &robot));
+        assert!(!world.robot_box_free(&Pose::new(DVec3::new(50.0, 2.0, 1.5), 0.0), &robot));
+    }
+}
