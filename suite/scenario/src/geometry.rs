@@ -97,6 +97,10 @@ fn box_2d(u: f64, v: f64, half_u: f64, half_v: f64) -> f64 {
     d.max(DVec2::ZERO).length() + d.x.max(d.y).min(0.0)
 }
 
+/// One chunk's surface-nets output: the global cell of each vertex, the vertex positions [m]
+/// and the chunk-local triangle indices.
+type ChunkMesh = (Vec<[u32; 3]>, Vec<[f32; 3]>, Vec<u32>);
+
 /// One piece of free space.
 #[derive(Debug, Clone)]
 enum Piece {
@@ -331,7 +335,7 @@ impl TunnelSdf {
             })
             .collect();
         // Per chunk: (global cell index of each vertex, vertex position, triangles local).
-        let parts: Vec<(Vec<[u32; 3]>, Vec<[f32; 3]>, Vec<u32>)> = chunks
+        let parts: Vec<ChunkMesh> = chunks
             .par_iter()
             .filter_map(|&c| {
                 let base = [c[0] * CHUNK_CELLS, c[1] * CHUNK_CELLS, c[2] * CHUNK_CELLS];
@@ -452,7 +456,7 @@ fn compact(vertices: &[[f32; 3]], indices: &[u32], sdf: &TunnelSdf) -> SurfaceMe
     if let Some((t, n)) = largest {
         let c = t
             .iter()
-            .map(|&i| DVec3::from(glam::Vec3::from(out.vertices[i as usize]).as_dvec3()))
+            .map(|&i| glam::Vec3::from(out.vertices[i as usize]).as_dvec3())
             .sum::<DVec3>()
             / 3.0;
         let n = n.normalize_or_zero();

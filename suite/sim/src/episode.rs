@@ -275,7 +275,7 @@ pub fn run_episode(
         }
 
         // One physics step.
-        if step % steps_per_mpc == 0 || command.is_none() {
+        if step.is_multiple_of(steps_per_mpc) || command.is_none() {
             command = Some(tracker.command(quad.state(), flight_s - path_started_flight_s)?);
         }
         let before = quad.state().position_m;
@@ -289,7 +289,7 @@ pub fn run_episode(
         distance_m += (pose.position_m - before).length();
         hash_pose(&mut hasher, &pose);
         recorder.pose(mission_s, &pose)?;
-        if step % 100 == 0 {
+        if step.is_multiple_of(100) {
             trajectory.push((mission_s, pose));
         }
         if !world.robot_box_free(&pose, &config.robot) {
@@ -301,7 +301,7 @@ pub fn run_episode(
                 ),
             );
         }
-        if step % steps_per_scan == 0 {
+        if step.is_multiple_of(steps_per_scan) {
             let grew = sensors.sweep(world, pose, mission_s, flight_s, planner, recorder)?;
             if grew {
                 last_gain_mission_s = mission_s;
@@ -461,10 +461,10 @@ fn validate(c: &EpisodeConfig) -> Result<(), EpisodeError> {
     if c.budget_s.is_some_and(|b| !(b > 0.0)) {
         return bad("budget_s must be > 0");
     }
-    if let ComputeCharge::FixedS(s) = c.compute_charge {
-        if !(s >= 0.0) {
-            return bad("compute_charge fixed_s must be >= 0");
-        }
+    if let ComputeCharge::FixedS(s) = c.compute_charge
+        && !(s >= 0.0)
+    {
+        return bad("compute_charge fixed_s must be >= 0");
     }
     if c.scans_in_observation == 0 {
         return bad("scans_in_observation must be at least 1");
