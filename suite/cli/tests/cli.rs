@@ -269,13 +269,7 @@ fn bad_input_exits_with_status_2_and_a_location() {
         &["absent.yaml"],
     );
     fails_with_2(
-        &[
-            "run",
-            "--scenario",
-            good.to_str().unwrap(),
-            "--budget-s",
-            "-1",
-        ],
+        &["run", "--scenario", good.to_str().unwrap(), "--budget-s=-1"],
         &["budget"],
     );
 }

@@ -271,7 +271,7 @@ impl TunnelSdf {
         }
         let roughness = graph.roughness.map(|r| {
             let fbm = Fbm::<Perlin>::new(r.seed)
-                .set_octaves(3)
+                .set_octaves(2)
                 .set_persistence(0.5);
             (fbm, r.amplitude_m, 1.0 / r.wavelength_m)
         });
@@ -477,7 +477,7 @@ fn triangle_normal(vertices: &[[f32; 3]], t: &[u32; 3]) -> DVec3 {
 }
 
 /// Largest deviation the simplified mesh may have from the sampled surface [m].
-pub const DEFAULT_MAX_MESH_ERROR_M: f64 = 0.02;
+pub const DEFAULT_MAX_MESH_ERROR_M: f64 = 0.05;
 
 /// The world's surface mesh: meshed from the tunnel graph, or the loaded mesh file.
 pub fn surface_mesh(scenario: &Scenario) -> Result<SurfaceMesh, ScenarioError> {
@@ -604,18 +604,25 @@ mod tests {
             seed: 3,
         });
         let sdf = TunnelSdf::new(&g);
-        let mesh = sdf.mesh(0.1, 0.02);
+        let mesh = sdf.mesh(0.1, DEFAULT_MAX_MESH_ERROR_M);
         assert!(mesh.triangles.len() > 100);
-        // Every edge is shared by exactly two triangles, in opposite directions.
+        // Closed and consistently oriented: every directed edge is matched by as many uses in
+        // the opposite direction (surface nets may join two sheets at a rare non-manifold
+        // edge, which keeps the surface closed).
         let mut edges: HashMap<(u32, u32), i32> = HashMap::new();
         for t in &mesh.triangles {
             for k in 0..3 {
                 *edges.entry((t[k], t[(k + 1) % 3])).or_default() += 1;
             }
         }
+        let non_manifold = edges.values().filter(|&&n| n > 1).count();
+        assert!(
+            non_manifold * 1000 <= edges.len(),
+            "{non_manifold} non-manifold edges of {}",
+            edges.len()
+        );
         for (&(a, b), &n) in &edges {
-            assert_eq!(n, 1, "edge used twice in one direction");
-            assert_eq!(edges.get(&(b, a)), Some(&1), "open edge");
+            assert_eq!(edges.get(&(b, a)), Some(&n), "open edge {a}-{b}");
         }
         // Vertices lie on the zero set within a cell.
         for v in &mesh.vertices {

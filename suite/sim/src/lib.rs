@@ -5,6 +5,7 @@
 //! [`Planner::observe`] → [`Planner::plan`] when a path is done → [`PathTracker`] MPC →
 //! [`Quadrotor`] → collision check, at fixed steps owned by [`run_episode`].
 
+pub mod bvh;
 pub mod coverage;
 pub mod episode;
 pub mod frames;

@@ -68,6 +68,9 @@ pub struct Scan {
 pub struct Lidar {
     config: LidarConfig,
     dirs_body: Vec<Vec3>,
+    /// Casting order: channel-major (one laser's whole revolution, then the next), so that
+    /// consecutive rays are 0.2 deg apart and walk the same BVH nodes.
+    cast_order: Vec<u32>,
 }
 
 /// Ranges of one sweep, one per ray in [`Lidar::directions_body`] order; `None` = no return.
@@ -108,7 +111,15 @@ impl Lidar {
                     .push(DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()).as_vec3());
             }
         }
-        Ok(Lidar { config, dirs_body })
+        let (channels, steps) = (c.channels, c.azimuth_steps);
+        let cast_order = (0..channels)
+            .flat_map(|ch| (0..steps).map(move |a| (a * channels + ch) as u32))
+            .collect();
+        Ok(Lidar {
+            config,
+            dirs_body,
+            cast_order,
+        })
     }
 
     /// The configuration.
@@ -298,11 +309,12 @@ mod tests {
             let world = World::new(mesh.clone()).unwrap();
             let o = Vec3::new(x, y, z);
             let d = Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
-            let hit = world.cast(o, d, 100.0);
             let reference = brute_force(&mesh, o, d);
-            match (hit, reference) {
-                (Some(h), Some(r)) => prop_assert!((h - r).abs() < 1e-3, "parry {h} vs brute force {r}"),
-                (h, r) => prop_assert!(false, "parry {h:?} vs brute force {r:?}"),
+            for (caster, hit) in [("bvh", world.cast(o, d, 100.0)), ("parry", world.cast_parry(o, d, 100.0))] {
+                match (hit, reference) {
+                    (Some(h), Some(r)) => prop_assert!((h - r).abs() < 1e-3, "{caster} {h} vs brute force {r}"),
+                    (h, r) => prop_assert!(false, "{caster} {h:?} vs brute force {r:?}"),
+                }
             }
         }
     }

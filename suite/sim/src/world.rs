@@ -8,6 +8,7 @@ use parry3d::shape::{Cuboid, TriMesh};
 use scenario::{Scenario, ScenarioError, SurfaceMesh};
 use serde::{Deserialize, Serialize};
 
+use crate::bvh::BvhCaster;
 use crate::frames::Pose;
 
 /// Anything that can answer "how far along this ray is the first surface?".
@@ -49,6 +50,7 @@ pub enum WorldError {
 /// The world surface with its acceleration structure.
 pub struct World {
     mesh: TriMesh,
+    rays: BvhCaster,
     surface: SurfaceMesh,
     lo: Vec3,
     hi: Vec3,
@@ -78,6 +80,7 @@ impl World {
             .map_err(|e| WorldError::Mesh(format!("{e:?}")))?;
         Ok(World {
             mesh,
+            rays: BvhCaster::new(&surface),
             surface,
             lo: Vec3::from(lo),
             hi: Vec3::from(hi),
@@ -169,10 +172,18 @@ impl World {
     }
 }
 
-impl RayCaster for World {
-    fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<f32> {
+impl World {
+    /// The same ray query answered by parry3d's TriMesh (the reference for the BVH caster).
+    pub fn cast_parry(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<f32> {
         let ray = Ray::new(origin, dir);
         self.mesh.cast_local_ray(&ray, max_m, false)
+    }
+}
+
+/// Ray casts go through the wide BVH; see [`crate::bvh`].
+impl RayCaster for World {
+    fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<f32> {
+        self.rays.cast(origin, dir, max_m)
     }
 }
 
