@@ -149,19 +149,24 @@ impl Lidar {
         let origin = pose.position_m.as_vec3();
         let (s, c) = (pose.yaw_rad as f32).sin_cos();
         let max = self.config.max_range_m as f32;
-        let cast = |d: &Vec3| {
+        let cast = |&i: &u32| {
+            let d = self.dirs_body[i as usize];
             let dir = Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z);
             caster.cast(origin, dir, max)
         };
-        let mut ranges: Ranges = if parallel {
-            self.dirs_body
+        let in_cast_order: Ranges = if parallel {
+            self.cast_order
                 .par_iter()
                 .with_min_len(256)
                 .map(cast)
                 .collect()
         } else {
-            self.dirs_body.iter().map(cast).collect()
+            self.cast_order.iter().map(cast).collect()
         };
+        let mut ranges: Ranges = vec![None; in_cast_order.len()];
+        for (&i, r) in self.cast_order.iter().zip(in_cast_order) {
+            ranges[i as usize] = r;
+        }
         if self.config.range_noise_std_m > 0.0 {
             let mut rng = ChaCha8Rng::seed_from_u64(noise_seed);
             let std = self.config.range_noise_std_m as f32;
