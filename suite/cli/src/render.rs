@@ -59,27 +59,40 @@ fn draw(
     root.fill(&WHITE)?;
     let (upper, lower) = root.split_vertically(top_h);
     let start = scenario.start;
+    let (sin, cos) = start.yaw_rad.sin_cos();
     let title = format!("{}: top view (colour = floor height)", scenario.name);
-    panel(
-        &upper,
-        top,
-        &title,
-        "x [m]",
-        "y [m]",
-        (start.position_m[0], start.position_m[1]),
-        start.yaw_rad,
-    )?;
+    let top_marker = Marker {
+        at: (start.position_m[0], start.position_m[1]),
+        heading: (cos, sin),
+        half_extents: (0.7, 0.7),
+    };
+    panel(&upper, top, &title, "x [m]", "y [m]", &top_marker)?;
+    // Seen from the side the box spans its yawed x extent and its height.
+    let side_marker = Marker {
+        at: (start.position_m[0], start.position_m[2]),
+        heading: (cos, 0.0),
+        half_extents: (0.7 * (cos.abs() + sin.abs()), 0.25),
+    };
     panel(
         &lower,
         side,
         "side view (x-z, colour = nearest y)",
         "x [m]",
         "z [m]",
-        (start.position_m[0], start.position_m[2]),
-        0.0,
+        &side_marker,
     )?;
     root.present()?;
     Ok(())
+}
+
+/// The start pose as drawn on one view.
+struct Marker {
+    /// Position on the view's axes [m].
+    at: (f64, f64),
+    /// Heading projected on the view (not normalised when seen from the side).
+    heading: (f64, f64),
+    /// Half extents of the robot box on the view [m].
+    half_extents: (f64, f64),
 }
 
 fn panel(
@@ -88,8 +101,7 @@ fn panel(
     title: &str,
     x_label: &str,
     y_label: &str,
-    start: (f64, f64),
-    yaw_rad: f64,
+    marker: &Marker,
 ) -> anyhow::Result<()> {
     let x0 = f64::from(p.origin_m[0]);
     let y0 = f64::from(p.origin_m[1]);
@@ -129,23 +141,23 @@ fn panel(
     });
     chart.draw_series(cells)?;
     // Start pose: the robot box outline and a heading arrow.
-    let (sx, sy) = start;
-    let (s, c) = yaw_rad.sin_cos();
-    let corners: Vec<(f64, f64)> = [
-        (-0.7, -0.7),
-        (0.7, -0.7),
-        (0.7, 0.7),
-        (-0.7, 0.7),
-        (-0.7, -0.7),
-    ]
-    .iter()
-    .map(|(bx, by)| (sx + c * bx - s * by, sy + s * bx + c * by))
-    .collect();
+    let (sx, sy) = marker.at;
+    let (hx, hy) = marker.heading;
+    let (bx, by) = marker.half_extents;
+    let (c, s) = if marker.heading.1 == 0.0 {
+        (1.0, 0.0)
+    } else {
+        (hx, hy)
+    };
+    let corners: Vec<(f64, f64)> = [(-bx, -by), (bx, -by), (bx, by), (-bx, by), (-bx, -by)]
+        .iter()
+        .map(|(u, v)| (sx + c * u - s * v, sy + s * u + c * v))
+        .collect();
     chart.draw_series(std::iter::once(PathElement::new(
         corners,
         RED.stroke_width(2),
     )))?;
-    let tip = (sx + 3.0 * c, sy + 3.0 * s);
+    let tip = (sx + 3.0 * hx, sy + 3.0 * hy);
     chart.draw_series(std::iter::once(PathElement::new(
         vec![(sx, sy), tip],
         RED.stroke_width(3),

@@ -42,6 +42,9 @@ pub struct RunArgs {
     /// Keep every k-th LiDAR point in the MCAP log.
     #[arg(long, default_value_t = 4)]
     pub record_point_stride: u32,
+    /// Log every k-th LiDAR sweep in the MCAP log (5 = 2 Hz; 1 logs all 10 Hz).
+    #[arg(long, default_value_t = 5)]
+    pub record_scan_every: u32,
     /// Mission budget [s] (default: the scenario's).
     #[arg(long)]
     pub budget_s: Option<f64>,
@@ -141,6 +144,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         Some(path) => {
             let options = McapOptions {
                 point_stride: args.record_point_stride.max(1),
+                scan_every_n: args.record_scan_every.max(1),
                 ..McapOptions::default()
             };
             let mut r = McapRecorder::create(path, options)?;

@@ -134,7 +134,7 @@ fn gap_in_the_t_world_explores_without_collision_and_logs() {
             "no messages on {topic}: {topics:?}"
         );
     }
-    assert!(topics["/lidar/points"] >= 500, "{topics:?}");
+    assert!(topics["/lidar/points"] >= 100, "{topics:?}");
 }
 
 #[test]

@@ -91,15 +91,23 @@ impl Coverage {
                 for x in 0..dims.x {
                     let cx = origin.x + (x as f32 + 0.5) * h;
                     let cy = origin.y + (y as f32 + 0.5) * h;
-                    crossings.clear();
-                    let mut z = bottom;
-                    while let Some(t) = world.cast(Vec3::new(cx, cy, z), Vec3::Z, top - z) {
-                        crossings.push(z + t);
-                        z += t + 1e-4;
+                    // A column that grazes an edge or vertex gives an odd count; nudge it by
+                    // a fraction of a voxel and retry, and leave it out if that fails too.
+                    let mut even = false;
+                    for nudge in [0.0, 0.013 * h, -0.029 * h] {
+                        crossings.clear();
+                        let mut z = bottom;
+                        let at = Vec3::new(cx + nudge, cy + 0.7 * nudge, z);
+                        while let Some(t) = world.cast(Vec3::new(at.x, at.y, z), Vec3::Z, top - z) {
+                            crossings.push(z + t);
+                            z += t + 1e-4;
+                        }
+                        if crossings.len() % 2 == 0 {
+                            even = true;
+                            break;
+                        }
                     }
-                    // An odd count means the column grazed an edge: leave it out rather than
-                    // fill it wrongly.
-                    if crossings.len() % 2 == 1 {
+                    if !even {
                         continue;
                     }
                     for pair in crossings.chunks_exact(2) {
