@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use sim::{Coverage, Lidar, LidarConfig, Pose, RobotBox, World};
 
 fn world(name: &str) -> (World, Pose) {
@@ -34,15 +34,7 @@ fn sensing(c: &mut Criterion) {
         });
         let ranges = lidar.sweep(&world, &pose, 0, false);
         let origin = pose.position_m.as_vec3();
-        let (s, co) = (pose.yaw_rad as f32).sin_cos();
-        let ends: Vec<Vec3> = lidar
-            .directions_body()
-            .iter()
-            .zip(&ranges)
-            .map(|(d, r)| {
-                origin + Vec3::new(co * d.x - s * d.y, s * d.x + co * d.y, d.z) * r.unwrap_or(100.0)
-            })
-            .collect();
+        let ends = lidar.ray_ends(&ranges, &pose);
         let mut cov = Coverage::new(&world, 0.2);
         for (mode, parallel) in [("1thread", false), ("parallel", true)] {
             // A fresh grid each time: every voxel of the sweep is new (the costly case).

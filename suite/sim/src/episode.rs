@@ -9,7 +9,7 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::Instant;
 
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::coverage::Coverage;
@@ -404,19 +404,10 @@ impl Sensors {
         let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ self.scan_index;
         self.scan_index += 1;
         let ranges = self.lidar.sweep(world, &pose, noise_seed, self.parallel);
-        let origin = pose.position_m.as_vec3();
-        let max = self.lidar.config().max_range_m as f32;
-        let (s, c) = (pose.yaw_rad as f32).sin_cos();
-        let ends: Vec<Vec3> = self
-            .lidar
-            .directions_body()
-            .iter()
-            .zip(&ranges)
-            .map(|(d, r)| {
-                origin + Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z) * r.unwrap_or(max)
-            })
-            .collect();
-        let new = self.coverage.integrate(origin, &ends, self.parallel);
+        let ends = self.lidar.ray_ends(&ranges, &pose);
+        let new = self
+            .coverage
+            .integrate(pose.position_m.as_vec3(), &ends, self.parallel);
         let scan = Arc::new(self.lidar.scan(&ranges, pose, mission_s));
         let t = Instant::now();
         planner.observe(&scan);

@@ -132,6 +132,27 @@ impl Lidar {
         &self.dirs_body
     }
 
+    /// Ray indices in casting order (channel-major: consecutive rays are 0.2 deg apart).
+    /// Walking rays in this order keeps BVH nodes and voxel rows in cache.
+    pub fn cast_order(&self) -> &[u32] {
+        &self.cast_order
+    }
+
+    /// World-frame end points of a sweep's rays (azimuth-major, as [`Lidar::directions_body`]),
+    /// each at its return or, without one, at the maximum range: every ray observes its length.
+    pub fn ray_ends(&self, ranges: &Ranges, pose: &Pose) -> Vec<Vec3> {
+        let origin = pose.position_m.as_vec3();
+        let max = self.config.max_range_m as f32;
+        let (s, c) = (pose.yaw_rad as f32).sin_cos();
+        self.dirs_body
+            .iter()
+            .zip(ranges)
+            .map(|(d, r)| {
+                origin + Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z) * r.unwrap_or(max)
+            })
+            .collect()
+    }
+
     /// Sweep period [s].
     pub fn period_s(&self) -> f64 {
         1.0 / self.config.rate_hz
