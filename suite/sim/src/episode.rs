@@ -238,6 +238,7 @@ pub fn run_episode(
                 explored_volume_m3: sensors.coverage.explored_volume_m3(),
                 done: plan.done,
                 error: error.as_ref().map(ToString::to_string),
+                stats: plan.stats.clone(),
             });
             hasher.update(b"plan");
             for w in &plan.path {
@@ -245,6 +246,11 @@ pub fn run_episode(
             }
             mission_s += charged;
             recorder.plan(mission_s, &plan)?;
+            if recorder.wants_debug()
+                && let Some(view) = planner.debug_view()
+            {
+                recorder.debug_view(mission_s, &view)?;
+            }
             if let Some(e) = error {
                 break 'episode (Termination::PlannerError, e.to_string());
             }

@@ -26,7 +26,7 @@ pub use frames::{Pose, Waypoint, wrap_angle};
 pub use lidar::{Lidar, LidarConfig, Scan};
 pub use mcap_log::{McapOptions, McapRecorder};
 pub use mpc::{MpcConfig, PathTracker};
-pub use planner::{CandidatePath, Observation, Plan, PlanError, Planner};
+pub use planner::{CandidatePath, DebugView, Observation, Plan, PlanError, Planner};
 pub use record::{NullRecorder, Recorder};
 pub use result::{EpisodeResult, Provenance, Termination};
 pub use vehicle::{Quadrotor, QuadrotorLimits, VehicleState};

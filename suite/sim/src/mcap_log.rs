@@ -12,7 +12,7 @@ use serde_json::{Value, json};
 
 use crate::frames::{Pose, Waypoint};
 use crate::lidar::Scan;
-use crate::planner::Plan;
+use crate::planner::{DebugView, Plan};
 use crate::record::{RecordError, Recorder};
 
 /// Topic of the robot's pose (`foxglove.PoseInFrame`).
@@ -23,6 +23,10 @@ pub const TOPIC_POINTS: &str = "/lidar/points";
 pub const TOPIC_PLAN: &str = "/planner/path";
 /// Topic of the world's surface mesh (`foxglove.SceneUpdate`, once, at time 0).
 pub const TOPIC_WORLD: &str = "/world/mesh";
+/// Topic of the planner's occupied voxels (`foxglove.PointCloud` of voxel centres, world frame).
+pub const TOPIC_MAP: &str = "/planner/map";
+/// Topic of the planner's graph (`foxglove.SceneUpdate`, one LINE_LIST).
+pub const TOPIC_GRAPH: &str = "/planner/graph";
 /// Name of the metadata record holding [`McapRecorder::set_metadata`] entries.
 pub const METADATA_NAME: &str = "tunnelbench";
 /// The frame every message is expressed in.
@@ -40,6 +44,8 @@ pub struct McapOptions {
     pub point_stride: u32,
     /// Write the world's surface mesh (`/world/mesh`); large worlds make large logs.
     pub include_world: bool,
+    /// Log the planner's map and graph after every n-th plan (0 = never).
+    pub debug_every_n_plans: u32,
 }
 
 impl Default for McapOptions {
@@ -49,6 +55,7 @@ impl Default for McapOptions {
             scan_every_n: 1,
             point_stride: 4,
             include_world: true,
+            debug_every_n_plans: 5,
         }
     }
 }
@@ -60,6 +67,8 @@ struct Channels {
     points: u16,
     plan: u16,
     world: Option<u16>,
+    /// Map and graph channels, added at the first debug view.
+    debug: Option<(u16, u16)>,
 }
 
 /// A [`Recorder`] writing an MCAP file Foxglove can open.
@@ -77,6 +86,7 @@ pub struct McapRecorder {
     sequences: BTreeMap<u16, u32>,
     pose_calls: u64,
     scan_calls: u64,
+    plan_calls: u64,
     metadata: BTreeMap<String, String>,
     finished: bool,
 }
@@ -131,6 +141,7 @@ impl McapRecorder {
             } else {
                 None
             },
+            debug: None,
         };
         Ok(McapRecorder {
             writer: Some(writer),
@@ -141,6 +152,7 @@ impl McapRecorder {
             sequences: BTreeMap::new(),
             pose_calls: 0,
             scan_calls: 0,
+            plan_calls: 0,
             metadata: BTreeMap::new(),
             finished: false,
         })
@@ -280,6 +292,7 @@ impl Recorder for McapRecorder {
     }
 
     fn plan(&mut self, time_s: f64, plan: &Plan) -> Result<(), RecordError> {
+        self.plan_calls += 1;
         let time_ns = nanos(time_s);
         let mut entity = SceneEntity::new(Time::from_nanos(time_ns), "plan");
         entity.metadata = vec![
@@ -297,6 +310,84 @@ impl Recorder for McapRecorder {
             .map(|(waypoints, thickness, color)| LinePrimitive::strip(waypoints, thickness, color))
             .collect();
         self.write(self.channels.plan, time_ns, &SceneUpdate::new(entity))
+    }
+
+    fn wants_debug(&self) -> bool {
+        let n = u64::from(self.options.debug_every_n_plans);
+        n > 0 && self.writer.is_some() && self.plan_calls.saturating_sub(1).is_multiple_of(n)
+    }
+
+    fn debug_view(&mut self, time_s: f64, view: &DebugView) -> Result<(), RecordError> {
+        self.ensure_open()?;
+        let (map, graph) = match self.channels.debug {
+            Some(c) => c,
+            None => {
+                let mut add = |topic: &str, name: &str, schema: Value| -> Result<u16, String> {
+                    let data = serde_json::to_vec(&schema).map_err(|e| e.to_string())?;
+                    let writer = self.writer.as_mut().ok_or("the log is already finished")?;
+                    let id = writer
+                        .add_schema(name, "jsonschema", &data)
+                        .map_err(|e| e.to_string())?;
+                    writer
+                        .add_channel(id, topic, "json", &BTreeMap::new())
+                        .map_err(|e| e.to_string())
+                };
+                let map = add(TOPIC_MAP, "foxglove.PointCloud", point_cloud_schema());
+                let graph = add(TOPIC_GRAPH, "foxglove.SceneUpdate", scene_update_schema());
+                let c = (
+                    map.map_err(|e| self.error(e))?,
+                    graph.map_err(|e| self.error(e))?,
+                );
+                self.channels.debug = Some(c);
+                c
+            }
+        };
+        let time_ns = nanos(time_s);
+        let mut bytes = Vec::with_capacity(view.occupied_voxels.len() * 12);
+        for p in &view.occupied_voxels {
+            for v in [p.x, p.y, p.z] {
+                bytes.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let cloud = PointCloud {
+            timestamp: Time::from_nanos(time_ns),
+            frame_id: WORLD_FRAME,
+            pose: identity_pose(),
+            point_stride: 12,
+            fields: [
+                PackedElementField::float32("x", 0),
+                PackedElementField::float32("y", 4),
+                PackedElementField::float32("z", 8),
+            ],
+            data: base64_encode(&bytes),
+        };
+        self.write(map, time_ns, &cloud)?;
+        let mut entity = SceneEntity::new(Time::from_nanos(time_ns), "graph");
+        entity.metadata = vec![
+            KeyValuePair::new("edges", view.graph_edges.len()),
+            KeyValuePair::new("occupied_voxels", view.occupied_voxels.len()),
+            KeyValuePair::new("voxel_m", view.voxel_m),
+        ];
+        let point = |p: glam::Vec3| Point3 {
+            x: f64::from(p.x),
+            y: f64::from(p.y),
+            z: f64::from(p.z),
+        };
+        entity.lines = vec![LinePrimitive {
+            line_type: LINE_LIST,
+            pose: identity_pose(),
+            thickness: CANDIDATE_THICKNESS_M,
+            scale_invariant: false,
+            points: view
+                .graph_edges
+                .iter()
+                .flat_map(|e| [point(e[0]), point(e[1])])
+                .collect(),
+            color: GRAPH_COLOR,
+            colors: Vec::new(),
+            indices: Vec::new(),
+        }];
+        self.write(graph, time_ns, &SceneUpdate::new(entity))
     }
 
     fn finish(&mut self) -> Result<(), RecordError> {
@@ -352,6 +443,15 @@ const CANDIDATE_THICKNESS_M: f64 = 0.02;
 const FLOAT32: u8 = 7;
 /// `foxglove.LinePrimitive.Type.LINE_STRIP`.
 const LINE_STRIP: u8 = 0;
+/// `foxglove.LinePrimitive.Type.LINE_LIST`.
+const LINE_LIST: u8 = 2;
+/// Colour of the planner's graph edges.
+const GRAPH_COLOR: Color = Color {
+    r: 0.3,
+    g: 0.5,
+    b: 1.0,
+    a: 0.6,
+};
 
 /// Mission time [s] to nanoseconds (negative or non-finite times give 0).
 fn nanos(time_s: f64) -> u64 {
@@ -826,6 +926,7 @@ mod tests {
             scan_every_n: 1,
             point_stride: 3,
             include_world: true,
+            debug_every_n_plans: 5,
         };
         let mut rec = McapRecorder::create(&path, options).unwrap();
         assert!(path.with_extension("mcap.part").exists());
@@ -979,6 +1080,51 @@ mod tests {
         let metadata = mcap::read::metadata(&bytes, index).unwrap();
         assert_eq!(metadata.metadata["planner"], "gbplanner");
         assert_eq!(metadata.metadata["seed"], "7");
+    }
+
+    #[test]
+    fn planner_debug_views_are_logged_every_n_plans() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("debug.mcap");
+        let options = McapOptions {
+            debug_every_n_plans: 2,
+            ..McapOptions::default()
+        };
+        let mut rec = McapRecorder::create(&path, options).unwrap();
+        let view = DebugView {
+            voxel_m: 0.2,
+            occupied_voxels: vec![Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.2, 2.0, 3.0)],
+            graph_edges: vec![[Vec3::ZERO, Vec3::X]],
+        };
+        let mut logged = 0;
+        for k in 0..5 {
+            rec.plan(f64::from(k), &Plan::default()).unwrap();
+            if rec.wants_debug() {
+                rec.debug_view(f64::from(k), &view).unwrap();
+                logged += 1;
+            }
+        }
+        assert_eq!(logged, 3, "plans 1, 3, 5");
+        rec.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let mut counts = BTreeMap::<String, usize>::new();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            if m.channel.topic == TOPIC_GRAPH {
+                let v: Value = serde_json::from_slice(&m.data).unwrap();
+                assert_eq!(v["entities"][0]["lines"][0]["type"], 2);
+                assert_eq!(
+                    v["entities"][0]["lines"][0]["points"]
+                        .as_array()
+                        .unwrap()
+                        .len(),
+                    2
+                );
+            }
+            *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        }
+        assert_eq!(counts[TOPIC_MAP], 3);
+        assert_eq!(counts[TOPIC_GRAPH], 3);
     }
 
     #[test]

@@ -1,9 +1,10 @@
 //! The planner interface: what a planner sees (`Observation`) and what it returns (`Plan`).
 //! Planners never see the world; they get scans in the body frame and the robot's own state.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use glam::DVec3;
+use glam::{DVec3, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::frames::{Pose, Waypoint};
@@ -44,6 +45,21 @@ pub struct Plan {
     pub candidates: Vec<CandidatePath>,
     /// Octant scores a policy predicted, if any.
     pub octant_scores: Option<[f32; 8]>,
+    /// Named per-iteration figures (compute split in seconds with an `_s` suffix, graph and
+    /// map sizes...), copied into the episode's iteration records.
+    pub stats: BTreeMap<String, f64>,
+}
+
+/// What a planner can show of its internals in a log. Only asked for when a recorder wants
+/// it, so building it costs nothing in unrecorded runs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DebugView {
+    /// Voxel size of `occupied_voxels` [m].
+    pub voxel_m: f32,
+    /// Centres of the planner's occupied voxels, world frame [m].
+    pub occupied_voxels: Vec<Vec3>,
+    /// Edges of the planner's graph, world frame [m].
+    pub graph_edges: Vec<[Vec3; 2]>,
 }
 
 impl Plan {
@@ -83,6 +99,11 @@ pub trait Planner {
     /// Called with every new scan (10 Hz), for planners that build a map. Its cost is measured
     /// and reported apart from `plan`.
     fn observe(&mut self, _scan: &Scan) {}
+
+    /// The planner's map and graph for logs (default: nothing to show).
+    fn debug_view(&self) -> Option<DebugView> {
+        None
+    }
 
     /// Forget everything before a new episode.
     fn reset(&mut self) {}

@@ -5,7 +5,7 @@ use scenario::SurfaceMesh;
 
 use crate::frames::Pose;
 use crate::lidar::Scan;
-use crate::planner::Plan;
+use crate::planner::{DebugView, Plan};
 
 /// Why a recorder could not record (the episode stops: lost data is an error).
 #[derive(Debug, thiserror::Error)]
@@ -36,6 +36,15 @@ pub trait Recorder {
     }
     /// A plan returned by the planner at mission time `time_s`.
     fn plan(&mut self, _time_s: f64, _plan: &Plan) -> Result<(), RecordError> {
+        Ok(())
+    }
+    /// Whether the recorder wants the planner's [`DebugView`] after the next plan (asked
+    /// before every plan call; building a view can be costly).
+    fn wants_debug(&self) -> bool {
+        false
+    }
+    /// The planner's map and graph at mission time `time_s`.
+    fn debug_view(&mut self, _time_s: f64, _view: &DebugView) -> Result<(), RecordError> {
         Ok(())
     }
     /// The episode ended; flush everything.

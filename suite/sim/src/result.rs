@@ -94,6 +94,8 @@ pub struct IterationRecord {
     pub done: bool,
     /// Planner error, if any.
     pub error: Option<String>,
+    /// The planner's named figures for this call (see `Plan::stats`).
+    pub stats: std::collections::BTreeMap<String, f64>,
 }
 
 /// One sample of explored volume over time (one per LiDAR sweep and per planning call).
