@@ -19,6 +19,8 @@ use crate::BadInput;
 pub enum PlannerKind {
     /// Follow-the-gap: the naive reactive baseline.
     Gap,
+    /// The GBPlanner-style expert (local RRG on a voxel map, global repositioning).
+    Gb,
 }
 
 /// Flags of `tunnelbench run`.
@@ -89,6 +91,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 Box::new(gap::Gap::new(cfg).map_err(|e| BadInput(e.to_string()))?),
                 json,
             )
+        }
+        PlannerKind::Gb => {
+            let cfg = gbplanner::GbConfig::default();
+            let json = serde_json::to_value(&cfg)?;
+            let planner =
+                gbplanner::GbPlanner::new(cfg, seed).map_err(|e| BadInput(e.to_string()))?;
+            (Box::new(planner), json)
         }
     };
     let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");

@@ -1,0 +1,710 @@
+//! The GBPlanner-style exploration expert: a local random graph (RRG) with volumetric gain and
+//! direction-penalised path scoring, plus a global graph for repositioning to old frontiers.
+//!
+//! Faithful to the public gbplanner1 behaviour (`ntnu-arl/gbplanner_ros`, branch
+//! `gbplanner1`, mine settings) rather than clever. One [`Planner::plan`] call is one
+//! planning round:
+//!
+//! 1. snapshot the map around the local box (`voxmap::DenseGrid`, O(1) box checks; unknown
+//!    and occupied both block). If the robot's own box is not free, its unknown voxels are set
+//!    free in the map first (gbplanner's `augmentFreeBox`: a level LiDAR cannot see right above
+//!    and below itself);
+//! 2. build the RRG from the robot position ([`rrg`]); if no vertex can be added, retry with
+//!    the relaxed robot boxes;
+//! 3. compute every vertex's volumetric gain with the ray model ([`gain`]), in parallel;
+//! 4. Dijkstra from the root and score every leaf path ([`scoring`]); pick the best. If it is
+//!    "backward" (>= 120 deg off the exploring direction) rebuild with fresh samples
+//!    (`backward_replans` times) and accept a backward path only when no rebuild offers a
+//!    forward best;
+//! 5. add new frontier leaves to the global graph, re-evaluate old frontiers, and count rounds
+//!    without a local frontier; when the count reaches `global_trigger_rounds`, fly the global
+//!    graph to the best remaining frontier ([`global`]), or report `done` if none is left;
+//! 6. otherwise fly the best path, cut once it passes 7 m, headings along the path.
+//!
+//! `Plan::candidates` holds every scored leaf path: waypoints from the robot, `gain` = the path
+//! score (discounted gain sum times the direction factor), `length_m` = its length.
+//! The exploring direction starts at the robot's first heading (gbplanner starts at 0 rad,
+//! which equals it when missions start facing +x) and follows planar motion of the scan poses
+//! (moving average, alpha 0.3, every 0.75 m).
+
+pub mod collision;
+pub mod config;
+pub mod gain;
+pub mod global;
+pub mod graph;
+pub mod rrg;
+pub mod scoring;
+pub mod synthetic;
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use glam::{DVec3, IVec3, Vec3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use sim::planner::DebugView;
+use sim::{CandidatePath, Observation, Plan, PlanError, Planner, Scan, Waypoint, wrap_angle};
+use voxmap::{VoxelMap, VoxelState};
+
+pub use collision::{CollisionGrid, FreeSpace};
+pub use config::{GbConfig, GbConfigError};
+pub use gain::{GainModel, VolumetricGain};
+pub use global::GlobalGraph;
+pub use graph::{Graph, ShortestPaths};
+pub use scoring::{ScoreParams, ScoredPath};
+
+/// Where one planning round spent its time (wall clock, diagnostics only; no decision uses it).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct IterationTiming {
+    /// Map snapshots (dense copies + summed-area tables) [s].
+    pub snapshot_s: f64,
+    /// Graph building, collision checks included [s].
+    pub graph_build_s: f64,
+    /// Time inside box and swept-box checks [s].
+    pub collision_checks_s: f64,
+    /// Volumetric gain of local vertices [s].
+    pub gain_s: f64,
+    /// Dijkstra and path scoring [s].
+    pub scoring_s: f64,
+    /// Global graph upkeep: frontier re-evaluation, insertion, repositioning search [s].
+    pub global_s: f64,
+    /// The whole round [s].
+    pub total_s: f64,
+    /// Vertices of the local graph that was scored.
+    pub graph_vertices: usize,
+    /// Edges of that graph.
+    pub graph_edges: usize,
+    /// Graph builds this round (relaxed boxes and backward replans add builds).
+    pub graph_builds: usize,
+    /// Allocated map blocks.
+    pub map_blocks: usize,
+    /// Vertices of the global graph.
+    pub global_vertices: usize,
+    /// Frontiers left in the global graph.
+    pub global_frontiers: usize,
+}
+
+impl IterationTiming {
+    /// The figures by name, for `Plan::stats` (times in seconds, `_s` suffix).
+    pub fn stats(&self) -> BTreeMap<String, f64> {
+        [
+            ("snapshot_s", self.snapshot_s),
+            ("graph_build_s", self.graph_build_s),
+            ("collision_checks_s", self.collision_checks_s),
+            ("gain_s", self.gain_s),
+            ("scoring_s", self.scoring_s),
+            ("global_s", self.global_s),
+            ("total_s", self.total_s),
+            ("graph_vertices", self.graph_vertices as f64),
+            ("graph_edges", self.graph_edges as f64),
+            ("graph_builds", self.graph_builds as f64),
+            ("map_blocks", self.map_blocks as f64),
+            ("global_vertices", self.global_vertices as f64),
+            ("global_frontiers", self.global_frontiers as f64),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+}
+
+/// What kind of path the last round returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PlanKind {
+    /// Best local path, forward.
+    LocalForward,
+    /// Best local path, backward (no forward alternative after replanning).
+    LocalBackward,
+    /// Repositioning through the global graph.
+    Global,
+    /// Exploration complete.
+    Done,
+    /// No path at all (an error was returned).
+    Failed,
+}
+
+/// One evaluated local graph.
+struct LocalRound {
+    graph: Graph,
+    gains: Vec<VolumetricGain>,
+    paths: Vec<ScoredPath>,
+    best: Option<usize>,
+}
+
+/// The GBPlanner-style expert.
+#[derive(Debug, Clone)]
+pub struct GbPlanner {
+    config: GbConfig,
+    seed: u64,
+    map: VoxelMap,
+    model: GainModel,
+    global: GlobalGraph,
+    iteration: u64,
+    exploring_rad: Option<f64>,
+    direction_anchor: Option<DVec3>,
+    no_frontier_rounds: u32,
+    last_end: Option<u32>,
+    timing: IterationTiming,
+    last_kind: Option<PlanKind>,
+    last_graph: Option<Graph>,
+}
+
+impl GbPlanner {
+    /// A planner with a checked configuration; `seed` drives all sampling.
+    pub fn new(config: GbConfig, seed: u64) -> Result<Self, GbConfigError> {
+        config.validate()?;
+        let map = VoxelMap::new(config.map.clone())?;
+        Ok(GbPlanner {
+            model: GainModel::new(&config),
+            global: GlobalGraph::new(config.neighbour_radius_m),
+            map,
+            config,
+            seed,
+            iteration: 0,
+            exploring_rad: None,
+            direction_anchor: None,
+            no_frontier_rounds: 0,
+            last_end: None,
+            timing: IterationTiming::default(),
+            last_kind: None,
+            last_graph: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &GbConfig {
+        &self.config
+    }
+
+    /// The occupancy map built from the scans.
+    pub fn map(&self) -> &VoxelMap {
+        &self.map
+    }
+
+    /// The global graph.
+    pub fn global_graph(&self) -> &GlobalGraph {
+        &self.global
+    }
+
+    /// The exploring direction [rad], once known.
+    pub fn exploring_direction_rad(&self) -> Option<f64> {
+        self.exploring_rad
+    }
+
+    /// Timing of the last planning round.
+    pub fn last_timing(&self) -> IterationTiming {
+        self.timing
+    }
+
+    /// What the last round returned.
+    pub fn last_kind(&self) -> Option<PlanKind> {
+        self.last_kind
+    }
+
+    /// Adds one scan to the map (also what [`Planner::observe`] does).
+    pub fn integrate(&mut self, scan: &Scan) {
+        let origin = scan.pose.position_m.as_vec3();
+        let points: Vec<Vec3> = scan
+            .points_body
+            .iter()
+            .map(|p| scan.pose.world_from_body(p.as_dvec3()).as_vec3())
+            .collect();
+        self.map.integrate(origin, &points);
+        self.update_direction(scan.pose.position_m, scan.pose.yaw_rad);
+    }
+
+    /// The exploring direction's moving average over planar motion.
+    fn update_direction(&mut self, p: DVec3, yaw_rad: f64) {
+        let dir = *self.exploring_rad.get_or_insert(yaw_rad);
+        let Some(anchor) = self.direction_anchor else {
+            self.direction_anchor = Some(p);
+            return;
+        };
+        let d = (p - anchor).truncate();
+        if d.length() >= self.config.exploring_direction_step_m {
+            let heading = d.y.atan2(d.x);
+            let a = self.config.exploring_direction_alpha;
+            self.exploring_rad = Some(wrap_angle(dir + (1.0 - a) * wrap_angle(heading - dir)));
+            self.direction_anchor = Some(p);
+        }
+    }
+
+    fn rng(&self, build: u64) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        rng.set_stream(self.iteration.wrapping_mul(64).wrapping_add(build));
+        rng
+    }
+
+    fn half(size: [f32; 3]) -> Vec3 {
+        Vec3::from_array(size) * 0.5
+    }
+
+    /// gbplanner's `augmentFreeBox`: unknown voxels inside the robot box become free.
+    fn clear_robot_box(&mut self, root: Vec3, half: Vec3) {
+        if self.map.box_free(root, half) {
+            return;
+        }
+        let lo = self.map.voxel_of(root - half);
+        let hi = self.map.voxel_of(root + half);
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    let v = IVec3::new(x, y, z);
+                    if self.map.state_at(v) == VoxelState::Unknown {
+                        self.map.set_state_at(v, VoxelState::Free);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Builds and evaluates one local graph with robot box `half`.
+    fn local_round(
+        &self,
+        space: &voxmap::DenseGrid,
+        root: Vec3,
+        half: Vec3,
+        build: u64,
+        exploring: f64,
+        t: &mut IterationTiming,
+    ) -> LocalRound {
+        let c = &self.config;
+        let t0 = Instant::now();
+        let mut rng = self.rng(build);
+        let (graph, stats) = rrg::build_rrg(space, root, half, c, &mut rng);
+        t.graph_build_s += t0.elapsed().as_secs_f64();
+        t.collision_checks_s += stats.collision_s;
+        t.graph_builds += 1;
+        if graph.len() <= 1 {
+            return LocalRound {
+                graph,
+                gains: Vec::new(),
+                paths: Vec::new(),
+                best: None,
+            };
+        }
+
+        // Gain: a second snapshot covering every vertex's rays inside the gain bound.
+        let t0 = Instant::now();
+        let (bmin, bmax) = self.gain_bound(root);
+        let range = c.gain_range_m;
+        let reach_z = c
+            .gain_elevations_deg
+            .iter()
+            .map(|e| e.to_radians().sin().abs())
+            .fold(0.0f32, f32::max)
+            * range;
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for p in graph.positions() {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        let reach = Vec3::new(range, range, reach_z) + Vec3::splat(c.map.voxel_m);
+        let gain_grid = self
+            .map
+            .dense((lo - reach).max(bmin), (hi + reach).min(bmax));
+        t.snapshot_s += t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        let model = &self.model;
+        let eval = |p: &Vec3| model.evaluate(&gain_grid, *p, Some((bmin, bmax)));
+        #[cfg(feature = "parallel")]
+        let gains: Vec<VolumetricGain> = {
+            use rayon::prelude::*;
+            graph.positions().par_iter().map(eval).collect()
+        };
+        #[cfg(not(feature = "parallel"))]
+        let gains: Vec<VolumetricGain> = graph.positions().iter().map(eval).collect();
+        t.gain_s += t0.elapsed().as_secs_f64();
+
+        let t0 = Instant::now();
+        let sp = graph.shortest_paths(0);
+        let weights: Vec<f64> = gains.iter().map(|g| g.gain).collect();
+        let frontier: Vec<bool> = gains.iter().map(|g| g.is_frontier).collect();
+        let params = ScoreParams {
+            length_penalty_per_m: c.path_length_penalty_per_m,
+            direction_penalty: c.path_direction_penalty,
+            dtw_step_m: f64::from(c.dtw_step_m),
+        };
+        let paths = scoring::evaluate_leaves(&graph, &sp, &weights, &frontier, exploring, &params);
+        let best = scoring::best(&paths);
+        t.scoring_s += t0.elapsed().as_secs_f64();
+        LocalRound {
+            graph,
+            gains,
+            paths,
+            best,
+        }
+    }
+
+    /// The region whose voxels count for gain: local box + extension around `root`.
+    fn gain_bound(&self, root: Vec3) -> (Vec3, Vec3) {
+        let e = Vec3::from_array(self.config.local_half_extents_m)
+            + Vec3::from_array(self.config.gain_bound_extension_m);
+        (root - e, root + e)
+    }
+
+    fn is_backward(&self, path: &ScoredPath, exploring: f64) -> bool {
+        scoring::is_backward(
+            path.direction_rad,
+            exploring,
+            self.config.backward_threshold_deg.to_radians(),
+        )
+    }
+
+    /// Frontier leaves of the local graph into the global graph (gbplanner's `addFrontiers`,
+    /// with a distance rule standing in for its shortest-path clustering).
+    fn add_frontiers(&mut self, round: &LocalRound, root_global: u32) {
+        let c = &self.config;
+        let mut leaves: Vec<&ScoredPath> = round
+            .paths
+            .iter()
+            .filter(|p| {
+                p.vertices
+                    .last()
+                    .is_some_and(|v| round.gains[*v as usize].is_frontier)
+            })
+            .collect();
+        leaves.sort_by(|a, b| {
+            let ga = round.gains[a.vertices[a.vertices.len() - 1] as usize].gain;
+            let gb = round.gains[b.vertices[b.vertices.len() - 1] as usize].gain;
+            gb.total_cmp(&ga)
+        });
+        let mut mapped: Vec<Option<u32>> = vec![None; round.graph.len()];
+        mapped[0] = Some(root_global);
+        let cluster = 2.0 * c.neighbour_radius_m;
+        for path in leaves {
+            let leaf = path.vertices[path.vertices.len() - 1];
+            let p = round.graph.position(leaf);
+            let near_frontier = self
+                .global
+                .frontiers()
+                .iter()
+                .any(|f| self.global.graph().position(*f).distance(p) < cluster);
+            if near_frontier
+                || self.global.vertex_near(p, c.frontier_vertex_range_m)
+                || self.global.visited_near(p, c.frontier_history_radius_m)
+            {
+                continue;
+            }
+            let mut prev = root_global;
+            for &v in &path.vertices[1..] {
+                let g = match mapped[v as usize] {
+                    Some(g) => g,
+                    None => {
+                        let vg = round.gains[v as usize];
+                        let is_leaf = v == leaf;
+                        let g = self.global.add(
+                            round.graph.position(v),
+                            is_leaf,
+                            if is_leaf { vg.gain } else { 0.0 },
+                        );
+                        mapped[v as usize] = Some(g);
+                        g
+                    }
+                };
+                self.global.connect(prev, g);
+                prev = g;
+            }
+        }
+    }
+
+    /// Re-evaluates old global frontiers on the sparse map; drops the exhausted ones.
+    fn recheck_frontiers(&mut self, skip_from: usize) {
+        let frontiers: Vec<u32> = self
+            .global
+            .frontiers()
+            .into_iter()
+            .filter(|v| (*v as usize) < skip_from)
+            .collect();
+        let model = &self.model;
+        let map = &self.map;
+        let positions: Vec<Vec3> = frontiers
+            .iter()
+            .map(|v| self.global.graph().position(*v))
+            .collect();
+        let eval = |p: &Vec3| model.evaluate(map, *p, None);
+        #[cfg(feature = "parallel")]
+        let gains: Vec<VolumetricGain> = {
+            use rayon::prelude::*;
+            positions.par_iter().map(eval).collect()
+        };
+        #[cfg(not(feature = "parallel"))]
+        let gains: Vec<VolumetricGain> = positions.iter().map(eval).collect();
+        for (v, g) in frontiers.into_iter().zip(gains) {
+            self.global.set_frontier(v, g.is_frontier, g.gain);
+        }
+    }
+
+    /// Waypoints along `points` from the robot: the first keeps the robot's heading, each
+    /// later one faces along the segment that reaches it (`yaw_tangent_correction`).
+    fn waypoints(points: &[Vec3], yaw_now: f64) -> Vec<Waypoint> {
+        points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let yaw = if i == 0 {
+                    yaw_now
+                } else {
+                    let d = *p - points[i - 1];
+                    f64::from(d.y).atan2(f64::from(d.x))
+                };
+                Waypoint {
+                    position_m: p.as_dvec3(),
+                    yaw_rad: yaw,
+                }
+            })
+            .collect()
+    }
+
+    fn finish(&mut self, t: IterationTiming, t_start: Instant, kind: PlanKind) {
+        let mut t = t;
+        t.total_s = t_start.elapsed().as_secs_f64();
+        t.map_blocks = self.map.block_count();
+        t.global_vertices = self.global.len();
+        t.global_frontiers = self.global.frontiers().len();
+        self.timing = t;
+        self.last_kind = Some(kind);
+    }
+}
+
+impl Planner for GbPlanner {
+    fn plan(&mut self, obs: &Observation<'_>) -> Result<Plan, PlanError> {
+        let t_start = Instant::now();
+        let mut t = IterationTiming::default();
+        self.iteration += 1;
+        let c = self.config.clone();
+        let root = obs.pose.position_m.as_vec3();
+        let exploring = *self.exploring_rad.get_or_insert(obs.pose.yaw_rad);
+        let levels = c.box_levels_m();
+        let first_half = Self::half(levels[0]);
+        let min_half = levels
+            .iter()
+            .map(|b| Self::half(*b))
+            .fold(first_half, Vec3::min);
+        let max_half = levels
+            .iter()
+            .map(|b| Self::half(*b))
+            .fold(first_half, Vec3::max);
+
+        // 1. Snapshot (after clearing the robot's own box, as gbplanner's reset()).
+        let t0 = Instant::now();
+        self.clear_robot_box(root, first_half);
+        let margin = max_half + Vec3::splat(2.0 * c.map.voxel_m);
+        let local = Vec3::from_array(c.local_half_extents_m);
+        let space = self.map.dense(root - local - margin, root + local + margin);
+        t.snapshot_s += t0.elapsed().as_secs_f64();
+
+        // Global graph: where we plan from, joined to where the last plan ended.
+        let t0 = Instant::now();
+        let root_global = self.global.add(root, false, 0.0);
+        if let Some(prev) = self.last_end {
+            self.global.connect(prev, root_global);
+        }
+        self.global
+            .link_neighbours(root_global, c.neighbour_radius_m, &space, min_half);
+        self.global.visit(root);
+        t.global_s += t0.elapsed().as_secs_f64();
+
+        // 2-4. Local graph, relaxing the box while nothing can be added.
+        let mut build = 0u64;
+        let mut round = None;
+        let mut half = first_half;
+        for size in &levels {
+            half = Self::half(*size);
+            let r = self.local_round(&space, root, half, build, exploring, &mut t);
+            build += 1;
+            if r.graph.len() > 1 {
+                round = Some(r);
+                break;
+            }
+        }
+        let mut backward = false;
+        if let Some(r) = round.as_mut() {
+            let mut best_backward = r
+                .best
+                .is_some_and(|b| self.is_backward(&r.paths[b], exploring));
+            let mut replans = 0;
+            while best_backward && replans < c.backward_replans {
+                replans += 1;
+                let again = self.local_round(&space, root, half, build, exploring, &mut t);
+                build += 1;
+                let again_backward = again
+                    .best
+                    .is_some_and(|b| self.is_backward(&again.paths[b], exploring));
+                if again.best.is_some() && !again_backward {
+                    *r = again;
+                    best_backward = false;
+                }
+            }
+            backward = best_backward;
+        }
+
+        // 5. Frontier bookkeeping and the global trigger.
+        let t0 = Instant::now();
+        let before = self.global.len();
+        let local_frontier = round
+            .as_ref()
+            .is_some_and(|r| r.paths.iter().any(|p| p.has_frontier));
+        if local_frontier {
+            self.no_frontier_rounds = self.no_frontier_rounds.saturating_sub(1);
+        } else {
+            self.no_frontier_rounds += 1;
+        }
+        if let Some(r) = round.as_ref() {
+            if r.best.is_some() {
+                self.add_frontiers(r, root_global);
+            }
+            t.graph_vertices = r.graph.len();
+            t.graph_edges = r.graph.edge_count();
+        }
+        self.recheck_frontiers(before);
+        t.global_s += t0.elapsed().as_secs_f64();
+        self.last_graph = round.as_ref().map(|r| r.graph.clone());
+
+        let candidates: Vec<CandidatePath> = round
+            .as_ref()
+            .map(|r| {
+                r.paths
+                    .iter()
+                    .map(|p| {
+                        let pts: Vec<Vec3> =
+                            p.vertices.iter().map(|v| r.graph.position(*v)).collect();
+                        CandidatePath {
+                            waypoints: Self::waypoints(&pts, obs.pose.yaw_rad),
+                            gain: p.score,
+                            length_m: p.length_m,
+                        }
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+
+        // The local path to fly, if any.
+        let local_path: Option<Vec<Vec3>> = round.as_ref().and_then(|r| {
+            let b = r.best?;
+            let pts: Vec<Vec3> = r.paths[b]
+                .vertices
+                .iter()
+                .map(|v| r.graph.position(*v))
+                .collect();
+            let n = scoring::cut_len(&pts, c.traverse_length_max_m);
+            let pts = pts[..n].to_vec();
+            let len: f64 = pts.windows(2).map(|w| f64::from(w[0].distance(w[1]))).sum();
+            (len > c.path_length_min_m).then_some(pts)
+        });
+
+        if self.no_frontier_rounds >= c.global_trigger_rounds || local_path.is_none() {
+            let t0 = Instant::now();
+            let global = self.global.best_frontier_path(
+                root_global,
+                c.global_distance_penalty_per_m,
+                c.path_length_min_m,
+            );
+            t.global_s += t0.elapsed().as_secs_f64();
+            if let Some(g) = global {
+                self.no_frontier_rounds = 0;
+                self.last_end = g.vertices.last().copied();
+                let path = Self::waypoints(&g.points, obs.pose.yaw_rad);
+                self.finish(t, t_start, PlanKind::Global);
+                return Ok(Plan {
+                    path,
+                    candidates,
+                    stats: self.timing.stats(),
+                    ..Plan::default()
+                });
+            }
+            if self.global.ever_had_frontier() {
+                self.last_end = Some(root_global);
+                self.finish(t, t_start, PlanKind::Done);
+                return Ok(Plan {
+                    done: true,
+                    candidates,
+                    stats: self.timing.stats(),
+                    ..Plan::default()
+                });
+            }
+            if local_path.is_none() {
+                self.last_end = Some(root_global);
+                self.finish(t, t_start, PlanKind::Failed);
+                return Err(PlanError::NoPath(format!(
+                    "no local path from {:.2?} and no frontier was ever found",
+                    root.to_array()
+                )));
+            }
+        }
+
+        // 6. Fly the local best; its vertices join the global graph.
+        let pts = local_path.unwrap_or_default();
+        let mut prev = root_global;
+        for p in &pts[1..] {
+            let g = self.global.add(*p, false, 0.0);
+            self.global.connect(prev, g);
+            prev = g;
+        }
+        self.last_end = Some(prev);
+        let path = Self::waypoints(&pts, obs.pose.yaw_rad);
+        let kind = if backward {
+            PlanKind::LocalBackward
+        } else {
+            PlanKind::LocalForward
+        };
+        self.finish(t, t_start, kind);
+        Ok(Plan {
+            path,
+            candidates,
+            stats: self.timing.stats(),
+            ..Plan::default()
+        })
+    }
+
+    fn observe(&mut self, scan: &Scan) {
+        self.integrate(scan);
+    }
+
+    fn reset(&mut self) {
+        self.map.clear();
+        self.global = GlobalGraph::new(self.config.neighbour_radius_m);
+        self.iteration = 0;
+        self.exploring_rad = None;
+        self.direction_anchor = None;
+        self.no_frontier_rounds = 0;
+        self.last_end = None;
+        self.timing = IterationTiming::default();
+        self.last_kind = None;
+        self.last_graph = None;
+    }
+
+    fn debug_view(&self) -> Option<DebugView> {
+        let v = self.map.voxel_m();
+        let graph_edges = self
+            .last_graph
+            .iter()
+            .flat_map(|g| {
+                (0..g.len() as u32).flat_map(move |a| {
+                    g.neighbours(a)
+                        .iter()
+                        .filter(move |(b, _)| *b > a)
+                        .map(move |(b, _)| [g.position(a), g.position(*b)])
+                })
+            })
+            .collect();
+        Some(DebugView {
+            voxel_m: v,
+            occupied_voxels: self
+                .map
+                .occupied_voxels()
+                .into_iter()
+                .map(|c| (c.as_vec3() + 0.5) * v)
+                .collect(),
+            graph_edges,
+        })
+    }
+
+    fn name(&self) -> &str {
+        "gb"
+    }
+}
+
+#[cfg(test)]
+mod tests;

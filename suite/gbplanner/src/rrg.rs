@@ -1,0 +1,223 @@
+//! Local rapidly-exploring random graph, built as gbplanner1's `buildGraph` / `expandGraph`:
+//! free samples in the local box, an edge to the nearest vertex, extra edges to neighbours.
+//!
+//! Per loop: draw up to `sample_attempts_per_loop` uniform samples until one has a free robot
+//! box; find the nearest vertex; drop the sample if it is within `edge_length_min_m`, pull it
+//! in to `edge_length_max_m` if farther; keep it if the swept box along the edge is free; then
+//! link it to every other vertex within `neighbour_radius_m` whose distance lies in
+//! (`neighbour_range_min_m`, `neighbour_range_max_m`) and whose swept edge is free. Stops at
+//! the vertex, edge or loop limit, or at the loop cutoff if nothing was ever added.
+//! (gbplanner's neighbour query also returns the nearest vertex and may add it twice; we skip
+//! it, so the edge limit counts distinct edges.)
+
+use std::cell::Cell;
+use std::time::{Duration, Instant};
+
+use glam::Vec3;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+
+use crate::collision::FreeSpace;
+use crate::config::GbConfig;
+use crate::graph::{Graph, PointIndex};
+
+/// What one graph build did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BuildStats {
+    /// Sampling loops run.
+    pub loops: usize,
+    /// Box checks on samples.
+    pub sample_checks: usize,
+    /// Swept-box checks on edges.
+    pub edge_checks: usize,
+    /// Wall time inside collision checks [s] (diagnostics only).
+    pub collision_s: f64,
+}
+
+/// Wraps a `FreeSpace`, counting checks and the time spent in them.
+struct Timed<'a, F: FreeSpace> {
+    inner: &'a F,
+    boxes: Cell<usize>,
+    segments: Cell<usize>,
+    time: Cell<Duration>,
+}
+
+impl<F: FreeSpace> Timed<'_, F> {
+    fn box_free(&self, c: Vec3, h: Vec3) -> bool {
+        let t = Instant::now();
+        let r = self.inner.box_free(c, h);
+        self.time.set(self.time.get() + t.elapsed());
+        self.boxes.set(self.boxes.get() + 1);
+        r
+    }
+
+    fn segment_free(&self, a: Vec3, b: Vec3, h: Vec3) -> bool {
+        let t = Instant::now();
+        let r = self.inner.segment_free(a, b, h);
+        self.time.set(self.time.get() + t.elapsed());
+        self.segments.set(self.segments.get() + 1);
+        r
+    }
+}
+
+/// Builds the local graph rooted (vertex 0) at `root`, sampling in `root +- half_extents`
+/// with a robot box of `box_half_m` half extents.
+pub fn build_rrg<F: FreeSpace>(
+    space: &F,
+    root: Vec3,
+    box_half_m: Vec3,
+    c: &GbConfig,
+    rng: &mut ChaCha8Rng,
+) -> (Graph, BuildStats) {
+    let space = Timed {
+        inner: space,
+        boxes: Cell::new(0),
+        segments: Cell::new(0),
+        time: Cell::new(Duration::ZERO),
+    };
+    let half = Vec3::from_array(c.local_half_extents_m);
+    let (lo, hi) = (root - half, root + half);
+    let mut graph = Graph::new();
+    let mut index = PointIndex::new(c.neighbour_radius_m.max(c.edge_length_max_m / 2.0));
+    graph.add_vertex(root);
+    index.insert(root);
+    let mut loops = 0;
+    while loops < c.max_sampling_loops
+        && graph.len() < c.max_vertices
+        && graph.edge_count() < c.max_edges
+    {
+        loops += 1;
+        if loops >= c.sampling_loops_cutoff && graph.len() <= 1 {
+            break;
+        }
+        let mut sample = None;
+        for _ in 0..c.sample_attempts_per_loop {
+            let s = Vec3::new(
+                rng.random_range(lo.x..=hi.x),
+                rng.random_range(lo.y..=hi.y),
+                rng.random_range(lo.z..=hi.z),
+            );
+            if space.box_free(s, box_half_m) {
+                sample = Some(s);
+                break;
+            }
+        }
+        let Some(s) = sample else { continue };
+        let Some(near) = index.nearest(s) else {
+            continue;
+        };
+        let from = graph.position(near);
+        let d = s - from;
+        let len = d.length();
+        let (new, len) = if len > c.edge_length_max_m {
+            (from + d * (c.edge_length_max_m / len), c.edge_length_max_m)
+        } else if len <= c.edge_length_min_m {
+            continue;
+        } else {
+            (s, len)
+        };
+        if !space.segment_free(from, new, box_half_m) {
+            continue;
+        }
+        let v = graph.add_vertex(new);
+        index.insert(new);
+        graph.add_edge(near, v, len);
+        for n in index.within(new, c.neighbour_radius_m) {
+            if n == v || n == near {
+                continue;
+            }
+            let p = graph.position(n);
+            let dn = p.distance(new);
+            if dn > c.neighbour_range_min_m
+                && dn < c.neighbour_range_max_m
+                && space.segment_free(new, p, box_half_m)
+            {
+                graph.add_edge(v, n, dn);
+            }
+        }
+    }
+    let stats = BuildStats {
+        loops,
+        sample_checks: space.boxes.get(),
+        edge_checks: space.segments.get(),
+        collision_s: space.time.get().as_secs_f64(),
+    };
+    (graph, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collision::{Cell as Vox, CollisionGrid};
+    use rand::SeedableRng;
+
+    /// A corridor along x: free for |y| < 2 and |z| < 1.5, everything else occupied.
+    fn corridor() -> CollisionGrid {
+        CollisionGrid::covering(
+            Vec3::new(-17.0, -17.0, -2.0),
+            Vec3::new(17.0, 17.0, 2.0),
+            0.2,
+            &[],
+            |v| {
+                let c = (v.as_vec3() + 0.5) * 0.2;
+                if c.y.abs() < 2.0 && c.z.abs() < 1.5 {
+                    Vox::Free
+                } else {
+                    Vox::Occupied
+                }
+            },
+        )
+    }
+
+    #[test]
+    fn graph_stays_in_free_space_and_respects_limits() {
+        let grid = corridor();
+        let c = GbConfig::default();
+        let h = Vec3::from_array(c.planning_box_m()) / 2.0;
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (g, stats) = build_rrg(&grid, Vec3::ZERO, h, &c, &mut rng);
+        assert!(g.len() > 50, "only {} vertices", g.len());
+        assert!(g.len() <= c.max_vertices && g.edge_count() <= c.max_edges + 50);
+        for (i, p) in g.positions().iter().enumerate() {
+            assert!(grid.box_free(*p, h), "vertex {i} at {p} collides");
+            for (n, len) in g.neighbours(i as u32) {
+                let q = g.position(*n);
+                assert!(*len <= c.edge_length_max_m + 1e-4);
+                assert!(grid.segment_free(*p, q, h));
+            }
+        }
+        // Everything is reachable from the root.
+        let sp = g.shortest_paths(0);
+        assert!(sp.dist.iter().all(|d| d.is_finite()));
+        assert!(stats.edge_checks >= g.len() - 1);
+    }
+
+    #[test]
+    fn same_seed_same_graph() {
+        let grid = corridor();
+        let c = GbConfig::default();
+        let h = Vec3::from_array(c.planning_box_m()) / 2.0;
+        let run = |seed| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            build_rrg(&grid, Vec3::ZERO, h, &c, &mut rng).0
+        };
+        assert_eq!(run(3).positions(), run(3).positions());
+        assert_ne!(run(3).positions(), run(4).positions());
+    }
+
+    #[test]
+    fn a_boxed_in_root_gives_a_lone_root() {
+        let grid = CollisionGrid::covering(Vec3::splat(-17.0), Vec3::splat(17.0), 0.2, &[], |_| {
+            Vox::Unknown
+        });
+        let c = GbConfig {
+            sampling_loops_cutoff: 50,
+            sample_attempts_per_loop: 10,
+            ..GbConfig::default()
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let (g, stats) = build_rrg(&grid, Vec3::ZERO, Vec3::splat(0.5), &c, &mut rng);
+        assert_eq!(g.len(), 1);
+        assert_eq!(stats.loops, 50);
+    }
+}

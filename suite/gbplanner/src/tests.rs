@@ -1,0 +1,328 @@
+//! Planner-level tests on hand-made voxel maps and analytic tube worlds.
+//! The mini missions fly each plan by teleporting along it and scanning every metre.
+
+use super::*;
+use crate::synthetic::TubeWorld;
+use std::sync::Arc;
+use voxmap::MapConfig;
+
+fn obs<'a>(pose: sim::Pose, scans: &'a [Arc<Scan>]) -> Observation<'a> {
+    Observation {
+        time_s: 0.0,
+        pose,
+        velocity_m_s: DVec3::ZERO,
+        scans,
+    }
+}
+
+/// Flies a plan: scans every metre along it, returns the final pose.
+fn fly(p: &mut GbPlanner, world: &TubeWorld, plan: &Plan, az: usize) -> sim::Pose {
+    let mut last = sim::Pose::default();
+    for w in plan.path.windows(2) {
+        let (a, b) = (w[0].position_m, w[1].position_m);
+        let n = (a.distance(b).ceil() as usize).max(1);
+        for i in 1..=n {
+            let pose = sim::Pose::new(a.lerp(b, i as f64 / n as f64), w[1].yaw_rad);
+            p.observe(&world.sweep(pose, az, 0.0));
+            last = pose;
+        }
+    }
+    last
+}
+
+#[test]
+fn bad_configurations_are_rejected_at_construction() {
+    let cases: Vec<(GbConfig, &str)> = vec![
+        (
+            GbConfig {
+                local_half_extents_m: [15.0, -1.0, 1.0],
+                ..GbConfig::default()
+            },
+            "local_half_extents_m",
+        ),
+        (
+            GbConfig {
+                gain_azimuth_rays: 0,
+                ..GbConfig::default()
+            },
+            "gain_azimuth_rays",
+        ),
+        (
+            GbConfig {
+                robot_size_m: [1.1, 1.1, 2.0],
+                ..GbConfig::default()
+            },
+            "robot_size_m",
+        ),
+        (
+            GbConfig {
+                gain_elevations_deg: vec![],
+                ..GbConfig::default()
+            },
+            "gain_elevations_deg",
+        ),
+        (
+            GbConfig {
+                edge_length_max_m: 0.1,
+                ..GbConfig::default()
+            },
+            "edge_length_max_m",
+        ),
+        (
+            GbConfig {
+                path_length_penalty_per_m: f64::NAN,
+                ..GbConfig::default()
+            },
+            "path_length_penalty_per_m",
+        ),
+        (
+            GbConfig {
+                map: MapConfig {
+                    voxel_m: 0.0,
+                    ..MapConfig::default()
+                },
+                ..GbConfig::default()
+            },
+            "voxel_m",
+        ),
+    ];
+    for (config, field) in cases {
+        let err = GbPlanner::new(config, 0).unwrap_err().to_string();
+        assert!(err.contains(field), "{err} should name {field}");
+    }
+    assert!(GbPlanner::new(GbConfig::default(), 0).is_ok());
+    let yaml_like: GbConfig = serde_json::from_str(r#"{"gain_range_m": 10.0}"#).unwrap();
+    assert_eq!(yaml_like.gain_range_m, 10.0);
+    assert!(serde_json::from_str::<GbConfig>(r#"{"gain_rang_m": 10.0}"#).is_err());
+}
+
+/// A map where voxels (0..10, 0, 0) are free and (10, 0, 0) is occupied.
+fn corridor_map() -> VoxelMap {
+    let mut m = VoxelMap::new(MapConfig::default()).unwrap();
+    for x in 0..10 {
+        m.set_state_at(IVec3::new(x, 0, 0), VoxelState::Free);
+    }
+    m.set_state_at(IVec3::new(10, 0, 0), VoxelState::Occupied);
+    m
+}
+
+#[test]
+fn a_gain_ray_counts_the_voxels_it_crosses() {
+    use crate::gain::RayCounter;
+    let m = corridor_map();
+    let d = m.dense(Vec3::splat(-5.0), Vec3::splat(5.0));
+    let o = Vec3::splat(0.1);
+    for counter in [&d as &dyn RayCounter, &m as &dyn RayCounter] {
+        let t = counter.count_ray(o, Vec3::X, 20.0, None);
+        assert_eq!((t.free, t.unknown, t.hit_occupied), (10, 0, true));
+        // Bounded at x < 1.0: voxels 0..=4 only.
+        let t = counter.count_ray(
+            o,
+            Vec3::X,
+            20.0,
+            Some((Vec3::splat(-1.0), Vec3::splat(0.99))),
+        );
+        assert_eq!((t.free, t.unknown, t.hit_occupied), (5, 0, false));
+    }
+    // A four-ray model: the +x ray sees 10 free voxels and the wall; the others 1 free
+    // (their own start voxel) and unknown up to the 1 m range (voxels 1..=5 of 0.2 m).
+    let c = GbConfig {
+        gain_azimuth_rays: 4,
+        gain_elevations_deg: vec![0.0],
+        gain_range_m: 1.0,
+        ..GbConfig::default()
+    };
+    let g = GainModel::new(&c).evaluate(&m, o, None);
+    let plus_x = m.ray_counts(o, Vec3::X, 1.0, Some((o - Vec3::ONE, o + Vec3::ONE)));
+    let minus_y = m.ray_counts(o, -Vec3::Y, 1.0, Some((o - Vec3::ONE, o + Vec3::ONE)));
+    assert_eq!(
+        plus_x.free, 6,
+        "range 1 m from 0.1 ends in voxel 5 ([1.0, 1.2)): voxels 0..=5"
+    );
+    assert_eq!(
+        g.free,
+        plus_x.free + 3 * minus_y.free,
+        "three sideways rays and the +x ray"
+    );
+    assert_eq!(g.unknown, 3 * minus_y.unknown);
+    assert!(minus_y.unknown >= 4);
+    assert!((g.gain - (f64::from(g.unknown) * 50.0 + f64::from(g.free) * 2.0)).abs() < 1e-9);
+}
+
+#[test]
+fn edges_through_occupied_or_unknown_voxels_are_rejected() {
+    let mut m = VoxelMap::new(MapConfig::default()).unwrap();
+    // A free slab 6 x 3 x 1 m ...
+    for z in 0..5 {
+        for y in 0..15 {
+            for x in 0..30 {
+                m.set_state_at(IVec3::new(x, y, z), VoxelState::Free);
+            }
+        }
+    }
+    let h = Vec3::splat(0.15);
+    let a = Vec3::new(0.5, 1.5, 0.5);
+    let b = Vec3::new(5.5, 1.5, 0.5);
+    let d = m.dense(Vec3::splat(-1.0), Vec3::new(7.0, 4.0, 2.0));
+    assert!(FreeSpace::segment_free(&d, a, b, h));
+    // ... with one occupied voxel on the line blocks it ...
+    m.set_state_at(IVec3::new(15, 7, 2), VoxelState::Occupied);
+    let d = m.dense(Vec3::splat(-1.0), Vec3::new(7.0, 4.0, 2.0));
+    assert!(!FreeSpace::segment_free(&d, a, b, h));
+    // ... and so does one unknown voxel.
+    m.set_state_at(IVec3::new(15, 7, 2), VoxelState::Unknown);
+    let d = m.dense(Vec3::splat(-1.0), Vec3::new(7.0, 4.0, 2.0));
+    assert!(!FreeSpace::segment_free(&d, a, b, h));
+    // A parallel line clear of it passes.
+    let off = Vec3::new(0.0, 1.0, 0.0);
+    assert!(FreeSpace::segment_free(&d, a + off, b + off, h));
+}
+
+fn straight_tube() -> TubeWorld {
+    TubeWorld {
+        segments: vec![(Vec3::ZERO, Vec3::new(80.0, 0.0, 0.0))],
+        radius_m: 2.5,
+    }
+}
+
+fn start(p: &mut GbPlanner, world: &TubeWorld, pose: sim::Pose) -> Vec<Arc<Scan>> {
+    let scan = Arc::new(world.sweep(pose, 600, 0.0));
+    p.observe(&scan);
+    vec![scan]
+}
+
+#[test]
+fn first_plan_heads_into_the_unknown_along_the_tube() {
+    let world = straight_tube();
+    let pose = sim::Pose::new(DVec3::new(4.0, 0.0, 0.0), 0.0);
+    let mut p = GbPlanner::new(GbConfig::default(), 11).unwrap();
+    let scans = start(&mut p, &world, pose);
+    let plan = p.plan(&obs(pose, &scans)).unwrap();
+    assert!(!plan.done);
+    assert!(plan.path.len() >= 2);
+    assert_eq!(plan.path[0].position_m, pose.position_m);
+    let end = plan.path.last().unwrap().position_m;
+    assert!(end.x > pose.position_m.x + 3.0, "went to {end:?}");
+    assert!(plan.length_m() <= 7.0 + 5.0 + 1e-3);
+    for w in &plan.path {
+        let r = (w.position_m.y.powi(2) + w.position_m.z.powi(2)).sqrt();
+        assert!(r < 2.5 - 0.4, "waypoint {w:?} too close to the wall");
+    }
+    assert!(!plan.candidates.is_empty());
+    assert!(
+        plan.candidates
+            .iter()
+            .all(|c| c.gain >= 0.0 && c.length_m > 0.0)
+    );
+    let t = p.last_timing();
+    assert!(t.graph_vertices > 10 && t.graph_edges >= t.graph_vertices - 1);
+    assert!(t.total_s >= t.gain_s && t.map_blocks > 0);
+    assert_eq!(p.last_kind(), Some(PlanKind::LocalForward));
+}
+
+#[test]
+fn the_same_seed_gives_the_same_plan() {
+    let world = straight_tube();
+    let pose = sim::Pose::new(DVec3::new(4.0, 0.0, 0.0), 0.0);
+    let run = |seed| {
+        let mut p = GbPlanner::new(GbConfig::default(), seed).unwrap();
+        let scans = start(&mut p, &world, pose);
+        let plan = p.plan(&obs(pose, &scans)).unwrap();
+        (plan.path, plan.candidates) // stats hold wall-clock timings
+    };
+    let a = run(5);
+    assert_eq!(a, run(5));
+    assert_ne!(a.1, run(6).1);
+}
+
+#[test]
+fn exploring_direction_follows_planar_motion() {
+    let mut p = GbPlanner::new(GbConfig::default(), 0).unwrap();
+    p.update_direction(DVec3::ZERO, 0.0);
+    p.update_direction(DVec3::new(0.0, 0.5, 3.0), 0.0); // < 0.75 m planar: no update
+    assert_eq!(p.exploring_direction_rad(), Some(0.0));
+    p.update_direction(DVec3::new(0.0, 1.0, 0.0), 0.0);
+    let expect = 0.7 * std::f64::consts::FRAC_PI_2;
+    assert!((p.exploring_direction_rad().unwrap() - expect).abs() < 1e-12);
+}
+
+#[test]
+fn a_closed_tunnel_is_explored_and_reported_done() {
+    // A 14 m dead-end tunnel: the planner must run out of frontiers and say so.
+    let world = TubeWorld {
+        segments: vec![(Vec3::ZERO, Vec3::new(14.0, 0.0, 0.0))],
+        radius_m: 2.0,
+    };
+    let mut pose = sim::Pose::new(DVec3::new(2.0, 0.0, 0.0), 0.0);
+    let mut p = GbPlanner::new(GbConfig::default(), 3).unwrap();
+    let mut scans = start(&mut p, &world, pose);
+    let mut done = false;
+    for _ in 0..40 {
+        let plan = p.plan(&obs(pose, &scans)).unwrap();
+        if plan.done {
+            done = true;
+            break;
+        }
+        pose = fly(&mut p, &world, &plan, 600);
+        assert!(
+            world.sdf(pose.position_m.as_vec3()) < -0.5,
+            "left the tunnel at {pose:?}"
+        );
+        scans = vec![Arc::new(world.sweep(pose, 600, 0.0))];
+    }
+    assert!(
+        done,
+        "never reported done; last timing {:?}",
+        p.last_timing()
+    );
+    assert!(p.global_graph().frontiers().is_empty());
+}
+
+#[test]
+fn hidden_branches_are_both_explored_and_the_mission_finishes() {
+    // A main tunnel that bends left twice at its end (a U back over the start), and a side
+    // branch at x = 15 that bends right: neither hidden part can be seen from the other, so
+    // after finishing one the planner must come back for the other (locally or through the
+    // global graph), then report done.
+    let world = TubeWorld {
+        segments: vec![
+            (Vec3::ZERO, Vec3::new(30.0, 0.0, 0.0)),
+            (Vec3::new(30.0, 0.0, 0.0), Vec3::new(30.0, 15.0, 0.0)),
+            (Vec3::new(30.0, 15.0, 0.0), Vec3::new(10.0, 15.0, 0.0)),
+            (Vec3::new(15.0, 0.0, 0.0), Vec3::new(15.0, -15.0, 0.0)),
+            (Vec3::new(15.0, -15.0, 0.0), Vec3::new(35.0, -15.0, 0.0)),
+        ],
+        radius_m: 2.5,
+    };
+    let mut pose = sim::Pose::new(DVec3::new(2.0, 0.0, 0.0), 0.0);
+    let mut p = GbPlanner::new(GbConfig::default(), 9).unwrap();
+    let mut scans = start(&mut p, &world, pose);
+    let (mut up, mut down, mut globals, mut done) = (false, false, 0, false);
+    for _ in 0..150 {
+        let plan = p.plan(&obs(pose, &scans)).unwrap();
+        if plan.done {
+            done = true;
+            break;
+        }
+        globals += usize::from(p.last_kind() == Some(PlanKind::Global));
+        pose = fly(&mut p, &world, &plan, 600);
+        assert!(
+            world.sdf(pose.position_m.as_vec3()) < -0.5,
+            "left the tunnel at {pose:?}"
+        );
+        up |= pose.position_m.y > 10.0;
+        down |= pose.position_m.y < -10.0 && pose.position_m.x > 20.0;
+        scans = vec![Arc::new(world.sweep(pose, 600, 0.0))];
+    }
+    assert!(
+        up && down,
+        "went up the bend: {up}, round the branch: {down}"
+    );
+    assert!(
+        done,
+        "not done; {globals} global plans, {:?}",
+        p.last_timing()
+    );
+    // With this seed the side branch is done first and the U is reached by repositioning.
+    assert!(globals >= 1, "no global repositioning");
+}

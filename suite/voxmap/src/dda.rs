@@ -1,0 +1,283 @@
+//! Amanatides–Woo voxel traversal of a segment (`Dda`, `dda`): every voxel the segment passes
+//! through, in order, face-connected, from the voxel of its start to the voxel of its end.
+//!
+//! The walk takes exactly `|end - start|₁` steps (Manhattan distance of the two voxel
+//! indices), each along the axis whose next face the segment crosses first among the axes that
+//! still have steps left. So it always ends exactly at the end voxel, whatever the rounding,
+//! and never visits a voxel twice. Where the segment passes through an edge or a corner
+//! (within rounding), it steps x before y before z.
+
+use std::iter::FusedIterator;
+
+use glam::{IVec3, Vec3};
+
+/// Iterator over the voxels of the segment `a → b` (see the module documentation).
+///
+/// Voxel `v` covers `[v * voxel_m, (v + 1) * voxel_m)` per axis, so the first voxel is
+/// `floor(a / voxel_m)` and the last `floor(b / voxel_m)`. A segment with a non-finite end
+/// visits nothing.
+#[derive(Debug, Clone)]
+pub struct Dda {
+    v: [i32; 3],
+    step: [i32; 3],
+    /// Segment parameter (0 at `a`, 1 at `b`) at which each axis crosses its next face;
+    /// infinite once the axis has no steps left.
+    t_max: [f32; 3],
+    t_delta: [f32; 3],
+    remaining: [u32; 3],
+    left: u64,
+    first_pending: bool,
+    end: IVec3,
+}
+
+impl Dda {
+    /// The traversal of `a → b` (world coordinates [m]) on voxels of `voxel_m` [m].
+    pub fn new(a: Vec3, b: Vec3, voxel_m: f32) -> Self {
+        let pa = a / voxel_m;
+        let pb = b / voxel_m;
+        if !(pa.is_finite() && pb.is_finite()) {
+            return Dda {
+                v: [0; 3],
+                step: [0; 3],
+                t_max: [f32::INFINITY; 3],
+                t_delta: [f32::INFINITY; 3],
+                remaining: [0; 3],
+                left: 0,
+                first_pending: false,
+                end: IVec3::ZERO,
+            };
+        }
+        let start = pa.floor().as_ivec3();
+        let end = pb.floor().as_ivec3();
+        let d = pb - pa;
+        let mut walk = Dda {
+            v: start.to_array(),
+            step: [0; 3],
+            t_max: [f32::INFINITY; 3],
+            t_delta: [f32::INFINITY; 3],
+            remaining: [0; 3],
+            left: 0,
+            first_pending: true,
+            end,
+        };
+        for k in 0..3 {
+            let diff = i64::from(end[k]) - i64::from(start[k]);
+            if diff == 0 {
+                continue;
+            }
+            // floor is monotone, so the sign of `diff` is the sign of d[k] here.
+            walk.step[k] = if diff > 0 { 1 } else { -1 };
+            walk.remaining[k] = u32::try_from(diff.unsigned_abs()).unwrap_or(u32::MAX);
+            walk.left += u64::from(walk.remaining[k]);
+            // Finite even for a denormal d[k]: an axis with steps left must stay selectable.
+            let inv = (1.0 / d[k].abs()).min(f32::MAX);
+            let face = if diff > 0 {
+                start[k] as f32 + 1.0
+            } else {
+                start[k] as f32
+            };
+            walk.t_delta[k] = inv;
+            walk.t_max[k] = ((face - pa[k]).abs() * inv).min(f32::MAX);
+        }
+        walk
+    }
+
+    /// The voxel the walk ends in (`floor(b / voxel_m)`).
+    pub fn end(&self) -> IVec3 {
+        self.end
+    }
+
+    #[inline(always)]
+    fn step_axis<const K: usize>(&mut self) {
+        self.v[K] += self.step[K];
+        self.remaining[K] -= 1;
+        self.t_max[K] = if self.remaining[K] == 0 {
+            f32::INFINITY
+        } else {
+            (self.t_max[K] + self.t_delta[K]).min(f32::MAX)
+        };
+    }
+
+    /// Voxels still to be visited.
+    pub fn len_left(&self) -> u64 {
+        self.left + u64::from(self.first_pending)
+    }
+}
+
+impl Iterator for Dda {
+    type Item = IVec3;
+
+    #[inline]
+    fn next(&mut self) -> Option<IVec3> {
+        if self.first_pending {
+            self.first_pending = false;
+            return Some(IVec3::from_array(self.v));
+        }
+        if self.left == 0 {
+            return None;
+        }
+        // One arm per axis with constant indices keeps the state in registers (a dynamic
+        // index spills it to the stack and stalls on store forwarding).
+        let [tx, ty, tz] = self.t_max;
+        if tx <= ty && tx <= tz {
+            self.step_axis::<0>();
+        } else if ty <= tz {
+            self.step_axis::<1>();
+        } else {
+            self.step_axis::<2>();
+        }
+        self.left -= 1;
+        Some(IVec3::from_array(self.v))
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let n = usize::try_from(self.len_left()).unwrap_or(usize::MAX);
+        (n, usize::try_from(self.len_left()).ok())
+    }
+}
+
+impl FusedIterator for Dda {}
+
+/// Amanatides–Woo traversal of the segment `a → b` (world coordinates [m]) on voxels of
+/// `voxel_m` [m]: calls `visit` on every voxel in order, from `a`'s voxel to `b`'s voxel
+/// inclusive, and stops early when `visit` returns false. See [`Dda`].
+pub fn dda(a: Vec3, b: Vec3, voxel_m: f32, mut visit: impl FnMut(IVec3) -> bool) {
+    for v in Dda::new(a, b, voxel_m) {
+        if !visit(v) {
+            break;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use std::collections::HashSet;
+
+    fn walk(a: Vec3, b: Vec3, s: f32) -> Vec<IVec3> {
+        let mut out = Vec::new();
+        dda(a, b, s, |v| {
+            out.push(v);
+            true
+        });
+        out
+    }
+
+    /// Slab test of the segment against the voxel's box grown by `eps` [m].
+    fn segment_touches(a: Vec3, b: Vec3, v: IVec3, s: f32, eps: f32) -> bool {
+        let lo = v.as_vec3() * s - Vec3::splat(eps);
+        let hi = (v + IVec3::ONE).as_vec3() * s + Vec3::splat(eps);
+        let d = b - a;
+        let (mut t0, mut t1) = (0.0f32, 1.0f32);
+        for k in 0..3 {
+            if d[k] == 0.0 {
+                if a[k] < lo[k] || a[k] > hi[k] {
+                    return false;
+                }
+            } else {
+                let (mut ta, mut tb) = ((lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]);
+                if ta > tb {
+                    std::mem::swap(&mut ta, &mut tb);
+                }
+                t0 = t0.max(ta);
+                t1 = t1.min(tb);
+            }
+        }
+        t0 <= t1
+    }
+
+    fn in_grown_voxel(p: Vec3, v: IVec3, s: f32, eps: f32) -> bool {
+        let lo = v.as_vec3() * s - Vec3::splat(eps);
+        let hi = (v + IVec3::ONE).as_vec3() * s + Vec3::splat(eps);
+        p.cmpge(lo).all() && p.cmple(hi).all()
+    }
+
+    #[test]
+    fn a_single_voxel_segment_visits_one_voxel() {
+        assert_eq!(
+            walk(Vec3::splat(0.05), Vec3::splat(0.15), 0.2),
+            vec![IVec3::ZERO]
+        );
+    }
+
+    #[test]
+    fn an_axis_aligned_segment_visits_its_row() {
+        let got = walk(Vec3::new(-0.3, 0.1, 0.1), Vec3::new(0.5, 0.1, 0.1), 0.2);
+        let want: Vec<IVec3> = (-2..=2).map(|x| IVec3::new(x, 0, 0)).collect();
+        assert_eq!(got, want);
+        let back = walk(Vec3::new(0.5, 0.1, 0.1), Vec3::new(-0.3, 0.1, 0.1), 0.2);
+        assert_eq!(back, want.into_iter().rev().collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn an_exact_diagonal_steps_x_then_y() {
+        let got = walk(Vec3::new(0.5, 0.5, 0.5), Vec3::new(1.5, 1.5, 0.5), 1.0);
+        assert_eq!(got, vec![IVec3::ZERO, IVec3::X, IVec3::new(1, 1, 0)]);
+    }
+
+    #[test]
+    fn early_stop_and_non_finite_ends() {
+        let mut n = 0;
+        dda(Vec3::ZERO, Vec3::new(10.0, 0.0, 0.0), 1.0, |_| {
+            n += 1;
+            n < 3
+        });
+        assert_eq!(n, 3);
+        assert!(walk(Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0), 1.0).is_empty());
+        assert!(walk(Vec3::splat(f32::INFINITY), Vec3::ZERO, 1.0).is_empty());
+    }
+
+    #[test]
+    fn tiny_crossings_still_end_at_the_end_voxel() {
+        // Both ends straddle faces by less than a float step in voxel units.
+        let a = Vec3::new(-1e-30, 0.2 - 1e-7, 5.0);
+        let b = Vec3::new(1e-30, 0.2 + 1e-7, -5.0);
+        let got = walk(a, b, 0.2);
+        assert_eq!(got.first().copied(), Some((a / 0.2).floor().as_ivec3()));
+        assert_eq!(got.last().copied(), Some((b / 0.2).floor().as_ivec3()));
+        let dda = Dda::new(a, b, 0.2);
+        assert_eq!(dda.len_left() as usize, got.len());
+    }
+
+    fn pt() -> impl Strategy<Value = Vec3> {
+        (-3.0..3.0f32, -3.0..3.0f32, -3.0..3.0f32).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(500))]
+        #[test]
+        fn dda_matches_a_dense_reference(
+            a in pt(),
+            b in pt(),
+            s in prop_oneof![Just(0.2f32), 0.05..1.0f32],
+        ) {
+            let got = walk(a, b, s);
+            let voxel_of = |p: Vec3| (p / s).floor().as_ivec3();
+            prop_assert_eq!(got.first().copied(), Some(voxel_of(a)));
+            prop_assert_eq!(got.last().copied(), Some(voxel_of(b)));
+            prop_assert_eq!(got.len() as i32, (voxel_of(b) - voxel_of(a)).abs().element_sum() + 1);
+            for w in got.windows(2) {
+                prop_assert_eq!((w[1] - w[0]).abs().element_sum(), 1, "not face-connected: {:?}", w);
+            }
+            let set: HashSet<IVec3> = got.iter().copied().collect();
+            prop_assert_eq!(set.len(), got.len(), "a voxel visited twice");
+            // Rounding: a thousandth of a voxel.
+            let eps = 1e-3 * s;
+            for &v in &got {
+                prop_assert!(segment_touches(a, b, v, s, eps), "{:?} is off the segment", v);
+            }
+            // Dense samples: each lies in a visited voxel, or (a corner or edge the walk went
+            // round the other way) within rounding of one.
+            let n = 4000;
+            for i in 0..=n {
+                let p = a.lerp(b, i as f32 / n as f32);
+                let v = voxel_of(p);
+                prop_assert!(
+                    set.contains(&v) || got.iter().any(|&w| in_grown_voxel(p, w, s, eps)),
+                    "sample {:?} in voxel {:?} was not visited", p, v
+                );
+            }
+        }
+    }
+}

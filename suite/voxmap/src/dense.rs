@@ -1,0 +1,292 @@
+//! A dense snapshot of a region of the map (`DenseGrid`) for the planner's hot loops, with a
+//! 3D summed-area table of blocked voxels so that a box check costs eight lookups.
+
+use glam::{IVec3, Vec3};
+
+use crate::map::{
+    BLOCK_VOXELS, FREE, RayCounts, UNKNOWN, VoxelMap, VoxelState, split, sweep_points, voxel_of,
+    walk_ray,
+};
+
+/// The states of the voxels `origin .. origin + dims` of a [`VoxelMap`], copied at
+/// [`VoxelMap::dense`] time (later integration does not change it).
+///
+/// Everything outside the region reads as unknown, so queries that stay inside it answer as
+/// the map would; a box reaching outside it is not free.
+#[derive(Debug, Clone)]
+pub struct DenseGrid {
+    voxel_m: f32,
+    origin: IVec3,
+    dims: IVec3,
+    /// Voxel codes, x fastest: `(z * dims.y + y) * dims.x + x`.
+    codes: Vec<u8>,
+    /// Blocked (not free) voxels in `[0, x) x [0, y) x [0, z)`, at
+    /// `(z * (dims.y + 1) + y) * (dims.x + 1) + x`.
+    sat: Vec<u32>,
+}
+
+impl DenseGrid {
+    pub(crate) fn from_map(map: &VoxelMap, min: Vec3, max: Vec3) -> Self {
+        let voxel_m = map.voxel_m();
+        let (lo, hi) = if min.is_finite() && max.is_finite() {
+            (voxel_of(min, voxel_m), voxel_of(max, voxel_m))
+        } else {
+            (IVec3::ZERO, IVec3::splat(-1))
+        };
+        let dims = (hi - lo + IVec3::ONE).max(IVec3::ZERO);
+        let (nx, ny, nz) = (dims.x as usize, dims.y as usize, dims.z as usize);
+        let mut codes = vec![UNKNOWN; nx * ny * nz];
+        if nx * ny * nz > 0 {
+            let (klo, khi) = (lo >> 4_i32, hi >> 4_i32);
+            for kz in klo.z..=khi.z {
+                for ky in klo.y..=khi.y {
+                    for kx in klo.x..=khi.x {
+                        let key = IVec3::new(kx, ky, kz);
+                        let Some(block) = map.block(key) else {
+                            continue;
+                        };
+                        let base = key * BLOCK_VOXELS;
+                        let a = lo.max(base);
+                        let b = hi.min(base + IVec3::splat(BLOCK_VOXELS - 1));
+                        let run = (b.x - a.x + 1) as usize;
+                        for z in a.z..=b.z {
+                            for y in a.y..=b.y {
+                                let (_, src) = split(IVec3::new(a.x, y, z));
+                                let d = IVec3::new(a.x, y, z) - lo;
+                                let dst = (d.z as usize * ny + d.y as usize) * nx + d.x as usize;
+                                codes[dst..dst + run].copy_from_slice(&block[src..src + run]);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let sat = summed_area(&codes, nx, ny, nz);
+        DenseGrid {
+            voxel_m,
+            origin: lo,
+            dims,
+            codes,
+            sat,
+        }
+    }
+
+    /// Edge length of a voxel [m].
+    pub fn voxel_m(&self) -> f32 {
+        self.voxel_m
+    }
+
+    /// Index of the region's first voxel.
+    pub fn origin_voxel(&self) -> IVec3 {
+        self.origin
+    }
+
+    /// Voxels along each axis (zero for an empty region).
+    pub fn dims(&self) -> IVec3 {
+        self.dims
+    }
+
+    /// Lowest corner of the region [m].
+    pub fn min(&self) -> Vec3 {
+        self.origin.as_vec3() * self.voxel_m
+    }
+
+    /// Highest corner of the region [m].
+    pub fn max(&self) -> Vec3 {
+        (self.origin + self.dims).as_vec3() * self.voxel_m
+    }
+
+    /// The voxel containing `p` [m] (same indexing as [`VoxelMap::voxel_of`]).
+    pub fn voxel_of(&self, p: Vec3) -> IVec3 {
+        voxel_of(p, self.voxel_m)
+    }
+
+    #[inline]
+    fn code(&self, v: IVec3) -> u8 {
+        let d = v - self.origin;
+        if d.cmpge(IVec3::ZERO).all() && d.cmplt(self.dims).all() {
+            let (nx, ny) = (self.dims.x as usize, self.dims.y as usize);
+            self.codes[(d.z as usize * ny + d.y as usize) * nx + d.x as usize]
+        } else {
+            UNKNOWN
+        }
+    }
+
+    /// The state of voxel `v`; unknown outside the region.
+    pub fn state_at(&self, v: IVec3) -> VoxelState {
+        VoxelState::from_code(self.code(v))
+    }
+
+    /// The state of the voxel containing `p` [m]; unknown outside the region.
+    pub fn state(&self, p: Vec3) -> VoxelState {
+        self.state_at(self.voxel_of(p))
+    }
+
+    #[inline]
+    fn sat_at(&self, x: usize, y: usize, z: usize) -> i64 {
+        let (sx, sy) = (self.dims.x as usize + 1, self.dims.y as usize + 1);
+        i64::from(self.sat[(z * sy + y) * sx + x])
+    }
+
+    /// As [`VoxelMap::box_free`], in O(1): every voxel the box `[center - half, center +
+    /// half]` [m] touches is free. A box reaching outside the region is not free.
+    pub fn box_free(&self, center: Vec3, half_extents: Vec3) -> bool {
+        if !(center.is_finite() && half_extents.is_finite()) {
+            return false;
+        }
+        let half = half_extents.abs();
+        let lo = self.voxel_of(center - half) - self.origin;
+        let hi = self.voxel_of(center + half) - self.origin + IVec3::ONE;
+        if !(lo.cmpge(IVec3::ZERO).all() && hi.cmple(self.dims).all()) {
+            return false;
+        }
+        let (x0, y0, z0) = (lo.x as usize, lo.y as usize, lo.z as usize);
+        let (x1, y1, z1) = (hi.x as usize, hi.y as usize, hi.z as usize);
+        let blocked = self.sat_at(x1, y1, z1)
+            - self.sat_at(x0, y1, z1)
+            - self.sat_at(x1, y0, z1)
+            - self.sat_at(x1, y1, z0)
+            + self.sat_at(x0, y0, z1)
+            + self.sat_at(x0, y1, z0)
+            + self.sat_at(x1, y0, z0)
+            - self.sat_at(x0, y0, z0);
+        blocked == 0
+    }
+
+    /// Is the box of `half_extents` [m] swept from `a` to `b` free? Checked with
+    /// [`DenseGrid::box_free`] at `a`, `b` and evenly spaced points between them at most half
+    /// a voxel apart (`ceil(|b - a| / (voxel_m / 2))` steps), so a voxel the continuous sweep
+    /// only grazes by less than a quarter voxel can be missed: inflate the box to be strict.
+    pub fn segment_free(&self, a: Vec3, b: Vec3, half_extents: Vec3) -> bool {
+        sweep_points(a, b, self.voxel_m).all(|p| self.box_free(p, half_extents))
+    }
+
+    /// As [`VoxelMap::ray_counts`] (voxels outside the region read as unknown).
+    pub fn ray_counts(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_m: f32,
+        bounds: Option<(Vec3, Vec3)>,
+    ) -> RayCounts {
+        walk_ray(origin, dir, max_m, bounds, self.voxel_m, |v| self.code(v))
+    }
+}
+
+/// The summed-area table of voxels that are not free, with a zero plane in front of each axis.
+fn summed_area(codes: &[u8], nx: usize, ny: usize, nz: usize) -> Vec<u32> {
+    let (sx, sy) = (nx + 1, ny + 1);
+    let mut sat = vec![0u32; sx * sy * (nz + 1)];
+    if codes.is_empty() {
+        return sat;
+    }
+    for z in 0..nz {
+        for y in 0..ny {
+            let row = &codes[(z * ny + y) * nx..][..nx];
+            let out = ((z + 1) * sy + y + 1) * sx;
+            let below = ((z + 1) * sy + y) * sx;
+            let behind = (z * sy + y + 1) * sx;
+            let corner = (z * sy + y) * sx;
+            let mut run = 0u32;
+            for (x, &c) in row.iter().enumerate() {
+                run += u32::from(c != FREE);
+                // P(x,y,z) = R(x,y,z) + P(x,y-1,z) + P(x,y,z-1) - P(x,y-1,z-1).
+                sat[out + x + 1] =
+                    run + sat[below + x + 1] + sat[behind + x + 1] - sat[corner + x + 1];
+            }
+        }
+    }
+    sat
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::MapConfig;
+    use proptest::prelude::*;
+
+    #[test]
+    fn the_snapshot_copies_the_region() {
+        let mut m = VoxelMap::new(MapConfig::default()).unwrap();
+        m.integrate(Vec3::new(0.1, 0.1, 0.1), &[Vec3::new(5.1, 3.1, -0.5)]);
+        let d = m.dense(Vec3::splat(-4.0), Vec3::splat(6.0));
+        assert_eq!(d.origin_voxel(), IVec3::splat(-20));
+        assert_eq!(d.dims(), IVec3::splat(51));
+        assert_eq!(d.min(), Vec3::splat(-4.0));
+        assert!((d.max() - Vec3::splat(6.2)).length() < 1e-5);
+        for z in -20..=30 {
+            for y in -20..=30 {
+                for x in -20..=30 {
+                    let v = IVec3::new(x, y, z);
+                    assert_eq!(d.state_at(v), m.state_at(v), "{v}");
+                }
+            }
+        }
+        assert_eq!(d.state_at(IVec3::splat(100)), VoxelState::Unknown);
+        assert_eq!(d.state(Vec3::new(0.1, 0.1, 0.1)), VoxelState::Free);
+        let empty = m.dense(Vec3::splat(1.0), Vec3::splat(-1.0));
+        assert_eq!(empty.dims(), IVec3::ZERO);
+        assert!(!empty.box_free(Vec3::ZERO, Vec3::splat(0.01)));
+        assert_eq!(empty.state_at(IVec3::ZERO), VoxelState::Unknown);
+    }
+
+    fn pt(r: f32) -> impl Strategy<Value = Vec3> {
+        (-r..r, -r..r, -r..r).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    /// A map from rays out of a few origins to a sphere of returns, some of them beyond range.
+    fn random_map(origins: &[Vec3], seed: u32) -> VoxelMap {
+        let mut m = VoxelMap::new(MapConfig {
+            max_ray_m: 3.5,
+            ..MapConfig::default()
+        })
+        .unwrap();
+        for (k, &o) in origins.iter().enumerate() {
+            let hits: Vec<Vec3> = (0..400u32)
+                .map(|i| {
+                    let a = (i as f32) * 2.399_963 + seed as f32 + k as f32;
+                    let z = 1.0 - 2.0 * (i as f32 + 0.5) / 400.0;
+                    let r = (1.0 - z * z).sqrt();
+                    let range = 1.5 + 2.5 * (((i * 7919 + seed) % 97) as f32 / 97.0);
+                    o + Vec3::new(r * a.cos(), r * a.sin(), z) * range
+                })
+                .collect();
+            m.integrate(o, &hits);
+        }
+        m
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        #[test]
+        fn dense_answers_equal_map_answers(
+            origins in proptest::collection::vec(pt(1.5), 1..4),
+            seed in 0u32..1000,
+            queries in proptest::collection::vec((pt(5.0), pt(5.0), pt(0.6)), 60),
+        ) {
+            let m = random_map(&origins, seed);
+            // The region covers every block, so outside it both read unknown.
+            let (lo, hi) = m.block_bounds().unwrap();
+            let s = m.voxel_m();
+            let d = m.dense((lo - IVec3::ONE).as_vec3() * s, (hi + IVec3::ONE).as_vec3() * s);
+            let mut free_boxes = 0;
+            for (a, b, half) in queries {
+                // Start the sweeps and rays from free space often enough to matter.
+                let a = if m.state(a) == VoxelState::Free { a } else { origins[0] + (a - origins[0]) * 0.3 };
+                prop_assert_eq!(d.state(a), m.state(a));
+                let small = half.abs() * 0.5;
+                let bf = m.box_free(a, small);
+                free_boxes += usize::from(bf);
+                prop_assert_eq!(d.box_free(a, small), bf, "box at {:?} half {:?}", a, small);
+                prop_assert_eq!(d.box_free(b, half), m.box_free(b, half));
+                prop_assert_eq!(d.segment_free(a, b, small), m.segment_free(a, b, small));
+                let dir = b - a;
+                prop_assert_eq!(d.ray_counts(a, dir, 6.0, None), m.ray_counts(a, dir, 6.0, None));
+                let bounds = Some((a - half.abs() * 4.0, a + half.abs() * 4.0));
+                prop_assert_eq!(d.ray_counts(a, dir, 6.0, bounds), m.ray_counts(a, dir, 6.0, bounds));
+            }
+            // Not asserted (random), but the comparison usually sees free boxes too.
+            let _ = free_boxes;
+        }
+    }
+}

@@ -1,0 +1,796 @@
+//! The sparse occupancy map (`VoxelMap`): hashed blocks of 16³ voxels, one byte per voxel,
+//! scan integration by DDA, and the box, sweep and gain-ray queries of the expert.
+
+use std::collections::HashMap;
+
+use glam::{IVec3, Vec3};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{MapConfig, MapError};
+use crate::dda::Dda;
+use crate::dense::DenseGrid;
+use crate::hash::FastHasherBuilder;
+
+/// Voxels along each edge of a block.
+pub const BLOCK_VOXELS: i32 = 16;
+const BLOCK_SHIFT: i32 = 4;
+const BLOCK_MASK: i32 = BLOCK_VOXELS - 1;
+const BLOCK_LEN: usize = (BLOCK_VOXELS * BLOCK_VOXELS * BLOCK_VOXELS) as usize;
+
+/// Stored voxel codes. Two occupied codes: a hit voxel (`OCC_HIT`) has had its neighbourhood
+/// dilated already, so the many returns of a scan that land in one voxel dilate it once.
+pub(crate) const UNKNOWN: u8 = 0;
+pub(crate) const FREE: u8 = 1;
+pub(crate) const OCC_MARGIN: u8 = 2;
+pub(crate) const OCC_HIT: u8 = 3;
+
+/// One block: voxel `(x, y, z)` (local, 0..16) at `x + 16 y + 256 z`.
+pub(crate) type Block = [u8; BLOCK_LEN];
+
+/// The state of one voxel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum VoxelState {
+    /// Never observed.
+    Unknown,
+    /// A ray passed through it and no return landed in or near it.
+    Free,
+    /// A return landed in it or within `occupied_margin_voxels` of it.
+    Occupied,
+}
+
+impl VoxelState {
+    #[inline]
+    pub(crate) fn from_code(code: u8) -> Self {
+        match code {
+            UNKNOWN => VoxelState::Unknown,
+            FREE => VoxelState::Free,
+            _ => VoxelState::Occupied,
+        }
+    }
+}
+
+/// What a gain ray saw (see [`VoxelMap::ray_counts`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct RayCounts {
+    /// Unknown voxels visited before the walk ended.
+    pub unknown: u32,
+    /// Free voxels visited before the walk ended.
+    pub free: u32,
+    /// The walk ended at an occupied voxel.
+    pub hit_occupied: bool,
+}
+
+/// Block key and index within the block of voxel `v`.
+#[inline]
+pub(crate) fn split(v: IVec3) -> (IVec3, usize) {
+    (v >> BLOCK_SHIFT, local_index(v & BLOCK_MASK))
+}
+
+#[inline]
+fn local_index(l: IVec3) -> usize {
+    (l.x | (l.y << BLOCK_SHIFT) | (l.z << (2 * BLOCK_SHIFT))) as usize
+}
+
+#[inline]
+pub(crate) fn voxel_of(p: Vec3, voxel_m: f32) -> IVec3 {
+    (p / voxel_m).floor().as_ivec3()
+}
+
+fn new_block() -> Box<Block> {
+    Box::new([UNKNOWN; BLOCK_LEN])
+}
+
+/// Writes occupied code `code` into `cell` unless it is already occupied (a hit upgrades a
+/// margin voxel), keeping the counts.
+#[inline]
+fn occupy(cell: &mut u8, code: u8, free: &mut u64, occupied: &mut u64) {
+    let old = *cell;
+    if old < OCC_MARGIN {
+        if old == FREE {
+            *free -= 1;
+        }
+        *occupied += 1;
+        *cell = code;
+    } else if code == OCC_HIT {
+        *cell = OCC_HIT;
+    }
+}
+
+/// Reads voxel codes, remembering the last block looked up (rays and boxes stay in a block
+/// for many voxels).
+pub(crate) struct Cursor<'a> {
+    map: &'a VoxelMap,
+    key: IVec3,
+    block: Option<&'a Block>,
+}
+
+impl<'a> Cursor<'a> {
+    fn new(map: &'a VoxelMap) -> Self {
+        Cursor {
+            map,
+            key: IVec3::MAX,
+            block: map.blocks.get(&IVec3::MAX).map(|b| &**b),
+        }
+    }
+
+    #[inline]
+    pub(crate) fn code(&mut self, v: IVec3) -> u8 {
+        let (key, i) = split(v);
+        if key != self.key {
+            self.key = key;
+            self.block = self.map.blocks.get(&key).map(|b| &**b);
+        }
+        self.block.map_or(UNKNOWN, |b| b[i])
+    }
+}
+
+/// The points at which [`VoxelMap::segment_free`] and [`DenseGrid::segment_free`] check the
+/// box: `a`, `b`, and evenly spaced points between them at most half a voxel apart.
+pub(crate) fn sweep_points(a: Vec3, b: Vec3, voxel_m: f32) -> impl Iterator<Item = Vec3> {
+    let n = ((b - a).length() / (0.5 * voxel_m)).ceil();
+    // A non-finite or absurd length gives one check at each end (box_free rejects NaN).
+    let n = if n.is_finite() && n <= 1e7 {
+        (n as u32).max(1)
+    } else {
+        1
+    };
+    (0..=n).map(move |i| a.lerp(b, i as f32 / n as f32))
+}
+
+/// The gain-ray walk shared by the map and the dense grid; `code` reads a voxel.
+pub(crate) fn walk_ray(
+    origin: Vec3,
+    dir: Vec3,
+    max_m: f32,
+    bounds: Option<(Vec3, Vec3)>,
+    voxel_m: f32,
+    mut code: impl FnMut(IVec3) -> u8,
+) -> RayCounts {
+    let mut counts = RayCounts::default();
+    let dir = dir.normalize_or_zero();
+    if !(origin.is_finite() && max_m >= 0.0 && max_m.is_finite()) {
+        return counts;
+    }
+    let (lo, hi) = match bounds {
+        Some((a, b)) if a.is_finite() && b.is_finite() => {
+            (voxel_of(a, voxel_m), voxel_of(b, voxel_m))
+        }
+        Some(_) => return counts,
+        None => (IVec3::MIN, IVec3::MAX),
+    };
+    for v in Dda::new(origin, origin + dir * max_m, voxel_m) {
+        if !(v.cmpge(lo).all() && v.cmple(hi).all()) {
+            break;
+        }
+        match code(v) {
+            UNKNOWN => counts.unknown += 1,
+            FREE => counts.free += 1,
+            _ => {
+                counts.hit_occupied = true;
+                break;
+            }
+        }
+    }
+    counts
+}
+
+/// The occupancy map: a hash map from block index to a block of 16³ one-byte voxels.
+///
+/// Voxel `v` covers `[v * voxel_m, (v + 1) * voxel_m)` per axis; block `k` holds voxels
+/// `16 k .. 16 k + 16`. Blocks are created by integration only, so the memory grows with the
+/// observed volume (4 KiB per block of 3.2³ m at 0.2 m voxels).
+#[derive(Debug, Clone)]
+pub struct VoxelMap {
+    cfg: MapConfig,
+    blocks: HashMap<IVec3, Box<Block>, FastHasherBuilder>,
+    free: u64,
+    occupied: u64,
+}
+
+impl VoxelMap {
+    /// An empty map (every voxel unknown).
+    pub fn new(cfg: MapConfig) -> Result<Self, MapError> {
+        cfg.validate()?;
+        Ok(VoxelMap {
+            cfg,
+            blocks: HashMap::with_hasher(FastHasherBuilder),
+            free: 0,
+            occupied: 0,
+        })
+    }
+
+    /// The map's parameters.
+    pub fn config(&self) -> &MapConfig {
+        &self.cfg
+    }
+
+    /// Edge length of a voxel [m].
+    pub fn voxel_m(&self) -> f32 {
+        self.cfg.voxel_m
+    }
+
+    /// Forgets every observation (for a new episode); keeps the configuration.
+    pub fn clear(&mut self) {
+        self.blocks.clear();
+        self.free = 0;
+        self.occupied = 0;
+    }
+
+    /// The voxel containing world point `p` [m]: `floor(p / voxel_m)`.
+    pub fn voxel_of(&self, p: Vec3) -> IVec3 {
+        voxel_of(p, self.cfg.voxel_m)
+    }
+
+    /// The centre of voxel `v` in the world [m].
+    pub fn center_of(&self, v: IVec3) -> Vec3 {
+        (v.as_vec3() + Vec3::splat(0.5)) * self.cfg.voxel_m
+    }
+
+    /// The state of the voxel containing `p` [m].
+    pub fn state(&self, p: Vec3) -> VoxelState {
+        self.state_at(self.voxel_of(p))
+    }
+
+    /// The state of voxel `v`; unknown if never observed.
+    pub fn state_at(&self, v: IVec3) -> VoxelState {
+        VoxelState::from_code(self.code(v))
+    }
+
+    #[inline]
+    fn code(&self, v: IVec3) -> u8 {
+        let (key, i) = split(v);
+        self.blocks.get(&key).map_or(UNKNOWN, |b| b[i])
+    }
+
+    pub(crate) fn block(&self, key: IVec3) -> Option<&Block> {
+        self.blocks.get(&key).map(|b| &**b)
+    }
+
+    /// Sets voxel `v` directly (synthetic maps and tests). Setting `Occupied` marks that voxel
+    /// only, without the dilation a hit gets; any state may be overwritten here.
+    pub fn set_state_at(&mut self, v: IVec3, state: VoxelState) {
+        let (key, i) = split(v);
+        let code = match state {
+            VoxelState::Unknown => UNKNOWN,
+            VoxelState::Free => FREE,
+            VoxelState::Occupied => OCC_MARGIN,
+        };
+        if code == UNKNOWN && !self.blocks.contains_key(&key) {
+            return;
+        }
+        let cell = &mut self.blocks.entry(key).or_insert_with(new_block)[i];
+        let old = *cell;
+        if VoxelState::from_code(old) == state {
+            return;
+        }
+        match VoxelState::from_code(old) {
+            VoxelState::Unknown => {}
+            VoxelState::Free => self.free -= 1,
+            VoxelState::Occupied => self.occupied -= 1,
+        }
+        match state {
+            VoxelState::Unknown => {}
+            VoxelState::Free => self.free += 1,
+            VoxelState::Occupied => self.occupied += 1,
+        }
+        *cell = code;
+    }
+
+    /// Integrates one scan: the sensor `origin` and the returns `points_world`, both in the
+    /// world frame [m].
+    ///
+    /// For a return within `max_ray_m` of the origin, every voxel the ray passes through from
+    /// the origin's voxel up to (not including) the return's voxel becomes free, and the
+    /// return's voxel and its `occupied_margin_voxels` neighbourhood become occupied. A return
+    /// beyond `max_ray_m` only frees the voxels of the ray's first `max_ray_m` (its last voxel
+    /// included). Occupied is sticky (noise-free simulation): a free ray never clears an
+    /// occupied voxel, so the result does not depend on the order of rays or scans.
+    /// Non-finite points (and a non-finite origin) are ignored.
+    pub fn integrate(&mut self, origin: Vec3, points_world: &[Vec3]) {
+        if !origin.is_finite() {
+            return;
+        }
+        let max_m = self.cfg.max_ray_m;
+        for &p in points_world {
+            if !p.is_finite() {
+                continue;
+            }
+            let delta = p - origin;
+            let dist_m = delta.length();
+            if dist_m <= max_m {
+                self.clear_ray(origin, p, true);
+                self.mark_hit(self.voxel_of(p));
+            } else {
+                self.clear_ray(origin, origin + delta * (max_m / dist_m), false);
+            }
+        }
+    }
+
+    /// Frees the unknown voxels of `a → b`, the last one excluded if `exclude_last`.
+    fn clear_ray(&mut self, a: Vec3, b: Vec3, exclude_last: bool) {
+        let mut walk = Dda::new(a, b, self.cfg.voxel_m);
+        let mut todo = walk.len_left().saturating_sub(u64::from(exclude_last));
+        let blocks = &mut self.blocks;
+        let free = &mut self.free;
+        let mut next = walk.next();
+        while todo > 0 {
+            let Some(mut v) = next else {
+                return;
+            };
+            let key = v >> BLOCK_SHIFT;
+            let block = blocks.entry(key).or_insert_with(new_block);
+            // Stay on this block while the ray is in it.
+            loop {
+                // Branch-free Unknown (0) → Free (1); other states unchanged.
+                let cell = &mut block[local_index(v & BLOCK_MASK)];
+                let unknown = u8::from(*cell == UNKNOWN);
+                *cell |= unknown;
+                *free += u64::from(unknown);
+                todo -= 1;
+                if todo == 0 {
+                    return;
+                }
+                next = walk.next();
+                match next {
+                    Some(n) if n >> BLOCK_SHIFT == key => v = n,
+                    _ => break,
+                }
+            }
+        }
+    }
+
+    /// Marks a hit voxel and, the first time, its neighbourhood occupied.
+    fn mark_hit(&mut self, v: IVec3) {
+        let (key, i) = split(v);
+        let m = self.cfg.occupied_margin_voxels as i32;
+        let (free, occupied) = (&mut self.free, &mut self.occupied);
+        let block = self.blocks.entry(key).or_insert_with(new_block);
+        if block[i] == OCC_HIT {
+            return;
+        }
+        occupy(&mut block[i], OCC_HIT, free, occupied);
+        if m == 0 {
+            return;
+        }
+        let l = v & BLOCK_MASK;
+        if l.cmpge(IVec3::splat(m)).all() && l.cmple(IVec3::splat(BLOCK_MASK - m)).all() {
+            // The whole neighbourhood is inside this block.
+            for dz in -m..=m {
+                for dy in -m..=m {
+                    for dx in -m..=m {
+                        let j = local_index(l + IVec3::new(dx, dy, dz));
+                        occupy(&mut block[j], OCC_MARGIN, free, occupied);
+                    }
+                }
+            }
+        } else {
+            for dz in -m..=m {
+                for dy in -m..=m {
+                    for dx in -m..=m {
+                        let (key, j) = split(v + IVec3::new(dx, dy, dz));
+                        let block = self.blocks.entry(key).or_insert_with(new_block);
+                        occupy(
+                            &mut block[j],
+                            OCC_MARGIN,
+                            &mut self.free,
+                            &mut self.occupied,
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Number of allocated blocks.
+    pub fn block_count(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Observed voxel counts: (free, occupied).
+    pub fn counts(&self) -> (u64, u64) {
+        (self.free, self.occupied)
+    }
+
+    /// Observed volume, free plus occupied [m³].
+    pub fn observed_volume_m3(&self) -> f64 {
+        (self.free + self.occupied) as f64 * f64::from(self.cfg.voxel_m).powi(3)
+    }
+
+    /// Every occupied voxel, sorted by (x, y, z) (for logs and comparisons).
+    pub fn occupied_voxels(&self) -> Vec<IVec3> {
+        let mut out = Vec::with_capacity(usize::try_from(self.occupied).unwrap_or(0));
+        for (key, block) in &self.blocks {
+            let base = *key * BLOCK_VOXELS;
+            for (i, &code) in block.iter().enumerate() {
+                if code >= OCC_MARGIN {
+                    let i = i as i32;
+                    let l = IVec3::new(
+                        i & BLOCK_MASK,
+                        (i >> BLOCK_SHIFT) & BLOCK_MASK,
+                        i >> (2 * BLOCK_SHIFT),
+                    );
+                    out.push(base + l);
+                }
+            }
+        }
+        out.sort_unstable_by_key(|v| v.to_array());
+        out
+    }
+
+    /// The voxel index range `(min, max)` (inclusive) of the allocated blocks: every observed
+    /// voxel lies inside it. `None` for an empty map.
+    pub fn block_bounds(&self) -> Option<(IVec3, IVec3)> {
+        let mut keys = self.blocks.keys();
+        let first = *keys.next()?;
+        let (lo, hi) = keys.fold((first, first), |(lo, hi), &k| (lo.min(k), hi.max(k)));
+        Some((
+            lo * BLOCK_VOXELS,
+            hi * BLOCK_VOXELS + IVec3::splat(BLOCK_MASK),
+        ))
+    }
+
+    /// Is the axis-aligned box `[center - half, center + half]` [m] free: is every voxel it
+    /// touches free? Unknown and occupied voxels block; so does a non-finite box. A box face
+    /// exactly on a voxel face counts as touching the voxel beyond it.
+    pub fn box_free(&self, center: Vec3, half_extents: Vec3) -> bool {
+        if !(center.is_finite() && half_extents.is_finite()) {
+            return false;
+        }
+        let half = half_extents.abs();
+        let lo = self.voxel_of(center - half);
+        let hi = self.voxel_of(center + half);
+        let (klo, khi) = (lo >> BLOCK_SHIFT, hi >> BLOCK_SHIFT);
+        for kz in klo.z..=khi.z {
+            for ky in klo.y..=khi.y {
+                for kx in klo.x..=khi.x {
+                    let key = IVec3::new(kx, ky, kz);
+                    let Some(block) = self.blocks.get(&key) else {
+                        return false;
+                    };
+                    let base = key * BLOCK_VOXELS;
+                    let a = (lo - base).max(IVec3::ZERO);
+                    let b = (hi - base).min(IVec3::splat(BLOCK_MASK));
+                    for z in a.z..=b.z {
+                        for y in a.y..=b.y {
+                            let row = local_index(IVec3::new(0, y, z));
+                            let cells = &block[row + a.x as usize..=row + b.x as usize];
+                            if cells.iter().any(|&c| c != FREE) {
+                                return false;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    /// Is the box of `half_extents` [m] swept from `a` to `b` free? Checked with
+    /// [`VoxelMap::box_free`] at `a`, `b` and points between at most half a voxel apart, so a
+    /// voxel the continuous sweep only grazes (by less than a quarter voxel, off the sample
+    /// boxes) can be missed; inflate the box to be strict. Same discretisation as
+    /// [`DenseGrid::segment_free`].
+    pub fn segment_free(&self, a: Vec3, b: Vec3, half_extents: Vec3) -> bool {
+        sweep_points(a, b, self.cfg.voxel_m).all(|p| self.box_free(p, half_extents))
+    }
+
+    /// Walks the ray from `origin` along `dir` (normalised here) for `max_m` [m] with
+    /// [`crate::dda`], the origin's voxel included: counts the unknown and free voxels visited
+    /// before the first occupied one, which ends the walk (`hit_occupied`). With `bounds`
+    /// `(min, max)` [m], the first voxel outside the voxel range `voxel_of(min) ..=
+    /// voxel_of(max)` ends the walk too (uncounted).
+    pub fn ray_counts(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        max_m: f32,
+        bounds: Option<(Vec3, Vec3)>,
+    ) -> RayCounts {
+        let mut cursor = Cursor::new(self);
+        walk_ray(origin, dir, max_m, bounds, self.cfg.voxel_m, |v| {
+            cursor.code(v)
+        })
+    }
+
+    /// A dense snapshot of the voxels touching the region `[min, max]` [m]: voxel indices
+    /// `voxel_of(min) ..= voxel_of(max)`. Memory: 5 bytes per voxel (state plus summed-area
+    /// table), e.g. 4.3 MB for 34 x 34 x 6 m at 0.2 m.
+    pub fn dense(&self, min: Vec3, max: Vec3) -> DenseGrid {
+        DenseGrid::from_map(self, min, max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn map(margin: u32) -> VoxelMap {
+        VoxelMap::new(MapConfig {
+            occupied_margin_voxels: margin,
+            ..MapConfig::default()
+        })
+        .unwrap()
+    }
+
+    /// Recounts the states from the blocks.
+    fn recount(m: &VoxelMap) -> (u64, u64) {
+        let mut c = (0, 0);
+        for b in m.blocks.values() {
+            for &code in b.iter() {
+                match VoxelState::from_code(code) {
+                    VoxelState::Free => c.0 += 1,
+                    VoxelState::Occupied => c.1 += 1,
+                    VoxelState::Unknown => {}
+                }
+            }
+        }
+        c
+    }
+
+    #[test]
+    fn voxel_indexing_floors_and_centres() {
+        let m = map(0);
+        assert_eq!(m.voxel_of(Vec3::new(0.1, -0.1, 0.39)), IVec3::new(0, -1, 1));
+        assert_eq!(
+            m.voxel_of(Vec3::new(-3.3, 3.2, 0.0)),
+            IVec3::new(-17, 16, 0)
+        );
+        let c = m.center_of(IVec3::new(-1, 2, 0));
+        assert!((c - Vec3::new(-0.1, 0.5, 0.1)).length() < 1e-6);
+        assert_eq!(m.voxel_of(c), IVec3::new(-1, 2, 0));
+        assert_eq!(m.state(Vec3::ZERO), VoxelState::Unknown);
+        assert!(
+            VoxelMap::new(MapConfig {
+                voxel_m: 5.0,
+                ..MapConfig::default()
+            })
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn a_single_ray_frees_its_voxels_and_marks_the_hit() {
+        let mut m = map(0);
+        let o = Vec3::new(0.1, 0.1, 0.1);
+        m.integrate(o, &[Vec3::new(2.1, 0.1, 0.1)]);
+        for x in 0..10 {
+            assert_eq!(m.state_at(IVec3::new(x, 0, 0)), VoxelState::Free, "x = {x}");
+        }
+        assert_eq!(m.state_at(IVec3::new(10, 0, 0)), VoxelState::Occupied);
+        assert_eq!(m.state_at(IVec3::new(11, 0, 0)), VoxelState::Unknown);
+        assert_eq!(m.state_at(IVec3::new(-1, 0, 0)), VoxelState::Unknown);
+        assert_eq!(m.state_at(IVec3::new(5, 1, 0)), VoxelState::Unknown);
+        assert_eq!(m.counts(), (10, 1));
+        assert_eq!(m.occupied_voxels(), vec![IVec3::new(10, 0, 0)]);
+        assert_eq!(m.block_count(), 1);
+        // Integration is idempotent.
+        m.integrate(o, &[Vec3::new(2.1, 0.1, 0.1)]);
+        assert_eq!(m.counts(), (10, 1));
+    }
+
+    #[test]
+    fn a_hit_dilates_its_neighbourhood_with_the_default_margin() {
+        let mut m = map(1);
+        assert_eq!(m.config().occupied_margin_voxels, 1);
+        // The hit voxel (0, 0, 0) sits on a block corner: the cube spans eight blocks.
+        m.integrate(Vec3::new(-1.9, 0.1, 0.1), &[Vec3::new(0.1, 0.1, 0.1)]);
+        for z in -1..=1 {
+            for y in -1..=1 {
+                for x in -1..=1 {
+                    assert_eq!(m.state_at(IVec3::new(x, y, z)), VoxelState::Occupied);
+                }
+            }
+        }
+        assert_eq!(m.state_at(IVec3::new(-2, 0, 0)), VoxelState::Free);
+        assert_eq!(m.state_at(IVec3::new(2, 0, 0)), VoxelState::Unknown);
+        // Voxels -10..=-2 stay free; -1 was freed, then dilated.
+        assert_eq!(m.counts(), (9, 27));
+        assert_eq!(m.counts(), recount(&m));
+        assert_eq!(m.block_count(), 8);
+        // The same hit inside a block (fast path) gives the same shape.
+        let mut n = map(1);
+        n.integrate(Vec3::new(3.3, 1.7, 1.7), &[Vec3::new(1.7, 1.7, 1.7)]);
+        assert_eq!(n.counts().1, 27);
+        assert_eq!(n.counts(), recount(&n));
+        assert_eq!(n.occupied_voxels()[0], IVec3::new(7, 7, 7));
+    }
+
+    #[test]
+    fn occupied_stays_after_a_grazing_free_ray() {
+        let mut m = map(0);
+        let wall = Vec3::new(1.1, 0.1, 0.1);
+        m.integrate(Vec3::new(0.1, 0.1, 0.1), &[wall]);
+        assert_eq!(m.state(wall), VoxelState::Occupied);
+        // A ray from elsewhere passes through the wall voxel to a hit beyond it.
+        m.integrate(Vec3::new(1.1, -1.9, 0.1), &[Vec3::new(1.1, 2.1, 0.1)]);
+        assert_eq!(m.state(wall), VoxelState::Occupied);
+        assert_eq!(m.state(Vec3::new(1.1, -0.3, 0.1)), VoxelState::Free);
+        assert_eq!(m.state(Vec3::new(1.1, 2.1, 0.1)), VoxelState::Occupied);
+        assert_eq!(m.counts(), recount(&m));
+        // And a return beyond the range, too.
+        m.integrate(Vec3::new(1.1, -1.9, 0.1), &[Vec3::new(1.1, 100.0, 0.1)]);
+        assert_eq!(m.state(wall), VoxelState::Occupied);
+    }
+
+    #[test]
+    fn returns_beyond_the_range_clear_only_up_to_it() {
+        let mut m = VoxelMap::new(MapConfig {
+            max_ray_m: 2.0,
+            ..MapConfig::default()
+        })
+        .unwrap();
+        let o = Vec3::new(0.1, 0.1, 0.1);
+        let far = Vec3::new(10.1, 0.1, 0.1);
+        m.integrate(o, &[far]);
+        // 0.1 + 2.0 = 2.1 m lies in voxel 10.
+        for x in 0..=10 {
+            assert_eq!(m.state_at(IVec3::new(x, 0, 0)), VoxelState::Free, "x = {x}");
+        }
+        assert_eq!(m.state_at(IVec3::new(11, 0, 0)), VoxelState::Unknown);
+        assert_eq!(m.state(far), VoxelState::Unknown);
+        assert_eq!(m.counts(), (11, 0));
+        // Exactly at the range is a hit.
+        m.integrate(Vec3::new(0.1, 0.5, 0.1), &[Vec3::new(2.1, 0.5, 0.1)]);
+        assert_eq!(m.state(Vec3::new(2.1, 0.5, 0.1)), VoxelState::Occupied);
+        // Non-finite input is ignored.
+        m.integrate(o, &[Vec3::NAN]);
+        m.integrate(Vec3::INFINITY, &[far]);
+        assert_eq!(m.counts(), recount(&m));
+    }
+
+    /// Row y = z = 0: voxels 0..5 free, 5..8 unknown, 8 occupied, 9.. free.
+    fn gain_row() -> VoxelMap {
+        let mut m = map(1);
+        for x in 0..5 {
+            m.set_state_at(IVec3::new(x, 0, 0), VoxelState::Free);
+        }
+        m.set_state_at(IVec3::new(8, 0, 0), VoxelState::Occupied);
+        for x in 9..20 {
+            m.set_state_at(IVec3::new(x, 0, 0), VoxelState::Free);
+        }
+        m
+    }
+
+    #[test]
+    fn a_gain_ray_counts_its_voxels() {
+        let m = gain_row();
+        assert_eq!(m.counts(), (16, 1));
+        let o = m.center_of(IVec3::ZERO);
+        let want = RayCounts {
+            unknown: 3,
+            free: 5,
+            hit_occupied: true,
+        };
+        assert_eq!(m.ray_counts(o, Vec3::X, 20.0, None), want);
+        // dir is normalised.
+        assert_eq!(m.ray_counts(o, Vec3::X * 3.0, 20.0, None), want);
+        assert_eq!(
+            m.dense(Vec3::splat(-1.0), Vec3::splat(5.0))
+                .ray_counts(o, Vec3::X, 20.0, None),
+            want
+        );
+        // A short ray: origin voxel plus 6 more (0.1 + 1.3 = 1.4 m, voxel 7).
+        let short = m.ray_counts(o, Vec3::X, 1.3, None);
+        assert_eq!(
+            short,
+            RayCounts {
+                unknown: 3,
+                free: 5,
+                hit_occupied: false
+            }
+        );
+        // Bounds end the walk before the wall: voxels 0..=6 only.
+        let b = Some((Vec3::new(-1.0, -1.0, -1.0), Vec3::new(1.3, 1.0, 1.0)));
+        assert_eq!(
+            m.ray_counts(o, Vec3::X, 20.0, b),
+            RayCounts {
+                unknown: 2,
+                free: 5,
+                hit_occupied: false
+            }
+        );
+        // Backwards: unknown all the way (20 m from 0.1 m: voxels 0 down to -100).
+        assert_eq!(
+            m.ray_counts(o, -Vec3::X, 20.0, None),
+            RayCounts {
+                unknown: 100,
+                free: 1,
+                hit_occupied: false
+            }
+        );
+        // Degenerate rays.
+        assert_eq!(m.ray_counts(o, Vec3::ZERO, 20.0, None).free, 1);
+        assert_eq!(
+            m.ray_counts(Vec3::NAN, Vec3::X, 20.0, None),
+            RayCounts::default()
+        );
+    }
+
+    #[test]
+    fn set_state_keeps_counts() {
+        let mut m = gain_row();
+        m.set_state_at(IVec3::new(8, 0, 0), VoxelState::Free);
+        m.set_state_at(IVec3::new(0, 0, 0), VoxelState::Unknown);
+        m.set_state_at(IVec3::new(100, 0, 0), VoxelState::Unknown);
+        assert_eq!(m.counts(), (16, 0));
+        assert_eq!(m.counts(), recount(&m));
+        m.clear();
+        assert_eq!((m.counts(), m.block_count()), ((0, 0), 0));
+        assert_eq!(m.block_bounds(), None);
+    }
+
+    /// Free voxels x 0..40, y -3..=3, z -2..=2: a corridor from x = 0 to 8 m.
+    fn corridor() -> VoxelMap {
+        let mut m = map(1);
+        for z in -2..=2 {
+            for y in -3..=3 {
+                for x in 0..40 {
+                    m.set_state_at(IVec3::new(x, y, z), VoxelState::Free);
+                }
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn boxes_in_a_corridor() {
+        let mut m = corridor();
+        let half = Vec3::new(0.25, 0.25, 0.15);
+        let at = |x: f32| Vec3::new(x, 0.1, 0.1);
+        assert!(m.box_free(at(1.0), half));
+        assert!(m.segment_free(at(0.5), at(7.5), half));
+        // Out of the corridor's end: unknown blocks.
+        assert!(!m.box_free(at(7.9), half));
+        assert!(!m.segment_free(at(0.5), at(8.5), half));
+        // Too wide: y -0.15 - 0.5 = -0.65 touches voxel y = -4 (unknown).
+        assert!(!m.box_free(at(1.0), Vec3::new(0.25, 0.75, 0.15)));
+        // One occupied voxel in the way.
+        m.set_state_at(IVec3::new(20, 1, 0), VoxelState::Occupied);
+        assert!(!m.box_free(at(4.1), half));
+        assert!(m.box_free(at(3.5), half));
+        assert!(!m.segment_free(at(0.5), at(7.5), half));
+        assert!(m.segment_free(at(0.5), at(3.5), half));
+        // One unknown voxel in the way.
+        m.set_state_at(IVec3::new(20, 1, 0), VoxelState::Unknown);
+        assert!(!m.box_free(at(4.1), half));
+        m.set_state_at(IVec3::new(20, 1, 0), VoxelState::Free);
+        assert!(m.segment_free(at(0.5), at(7.5), half));
+        // The dense snapshot agrees.
+        let d = m.dense(Vec3::new(-1.0, -1.0, -1.0), Vec3::new(9.0, 1.0, 1.0));
+        assert!(d.segment_free(at(0.5), at(7.5), half));
+        assert!(!d.box_free(at(7.9), half));
+        assert!(!m.box_free(Vec3::NAN, half));
+        assert!(!d.box_free(Vec3::NAN, half));
+    }
+
+    fn pt(r: f32) -> impl Strategy<Value = Vec3> {
+        (-r..r, -r..r, -r..r).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn integration_is_order_independent_and_counts_hold(
+            origin in pt(2.0),
+            hits in proptest::collection::vec(pt(6.0), 1..60),
+            margin in 0u32..=2,
+        ) {
+            let cfg = MapConfig { occupied_margin_voxels: margin, max_ray_m: 5.0, ..MapConfig::default() };
+            let mut fwd = VoxelMap::new(cfg.clone()).unwrap();
+            let mut rev = VoxelMap::new(cfg).unwrap();
+            fwd.integrate(origin, &hits);
+            for h in hits.iter().rev() {
+                rev.integrate(origin, std::slice::from_ref(h));
+            }
+            prop_assert_eq!(fwd.counts(), recount(&fwd));
+            prop_assert_eq!(fwd.counts(), rev.counts());
+            prop_assert_eq!(fwd.occupied_voxels(), rev.occupied_voxels());
+            for h in &hits {
+                if (*h - origin).length() <= 5.0 {
+                    prop_assert_eq!(fwd.state(*h), VoxelState::Occupied);
+                }
+            }
+        }
+    }
+}
