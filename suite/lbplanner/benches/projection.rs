@@ -1,0 +1,75 @@
+//! Criterion benches of the policy's hot path: projecting one 28,800-point VLP-16 scan into a
+//! range image (target <= 30 us), and the 3-scan window stack plus the octant choice.
+//! Measured on the shared 2-core dev VM (load ~4-5): project ~233 us, moved scan ~318 us,
+//! window + choice ~863 us; the target is not met there (see the range_image module docs).
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use std::hint::black_box;
+use std::sync::Arc;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use glam::{DVec3, Vec3};
+use lbplanner::{Projector, RangeImageConfig, Window, choose};
+use sim::{Lidar, LidarConfig, Pose, Scan};
+
+/// A scan from inside a straight tubular tunnel (radius 2.5 m along body x, end walls at
+/// +-40 m): every ray returns, as underground.
+fn tunnel_scan(pose: Pose, stamp_s: f64) -> Scan {
+    let lidar = Lidar::new(LidarConfig::default()).unwrap();
+    let points_body: Vec<Vec3> = lidar
+        .directions_body()
+        .iter()
+        .map(|d| {
+            let radial = (d.y * d.y + d.z * d.z).sqrt();
+            let to_wall = if radial > 0.0 { 2.5 / radial } else { f32::MAX };
+            let to_end = if d.x.abs() > 0.0 {
+                40.0 / d.x.abs()
+            } else {
+                f32::MAX
+            };
+            *d * to_wall.min(to_end)
+        })
+        .collect();
+    assert_eq!(points_body.len(), 28_800);
+    Scan {
+        stamp_s,
+        pose,
+        points_body,
+        max_range_m: 100.0,
+    }
+}
+
+fn projection(c: &mut Criterion) {
+    let proj = Projector::new(RangeImageConfig::default()).unwrap();
+    let scan = tunnel_scan(Pose::default(), 0.0);
+    c.bench_function("project_28800", |b| {
+        b.iter(|| proj.project(black_box(&scan.points_body)))
+    });
+    // An older scan goes through the fused body -> world -> current-body motion.
+    let current = Pose::new(DVec3::new(0.3, 0.05, 0.0), 0.04);
+    c.bench_function("project_28800_moved", |b| {
+        b.iter(|| proj.project_scan(black_box(&scan), black_box(&current)))
+    });
+}
+
+fn window_and_choice(c: &mut Criterion) {
+    let mut window = Window::new(RangeImageConfig::default()).unwrap();
+    for i in 0..3 {
+        let pose = Pose::new(DVec3::new(0.15 * i as f64, 0.0, 0.0), 0.02 * i as f64);
+        window.push(Arc::new(tunnel_scan(pose, 0.1 * i as f64)));
+    }
+    let current = Pose::new(DVec3::new(0.3, 0.0, 0.0), 0.04);
+    // Fixed stand-in network outputs.
+    let scores = [0.9f32, 0.7, 0.1, 0.0, 0.3, 0.0, 0.2, 0.8];
+    let offsets = [[0.05f32, -0.02]; 8];
+    c.bench_function("window3_stack_and_choice", |b| {
+        b.iter(|| {
+            let stack = window.stack(black_box(&current));
+            let choice = choose(black_box(&scores), black_box(&offsets), 0.0, 0.5).unwrap();
+            (stack, choice)
+        })
+    });
+}
+
+criterion_group!(benches, projection, window_and_choice);
+criterion_main!(benches);

@@ -1,0 +1,780 @@
+//! Range images: a scan's returns binned by laser row and 4 deg azimuth column, nearest range
+//! per cell over the sensor's maximum range; and the window of the last scans, all in one frame.
+//!
+//! The column / row / roll conventions are the crate's (see the crate docs); this module is the
+//! one place that implements them: [`column_of_azimuth`], [`row_of_elevation`] and the
+//! projection kernel agree by construction and by test.
+//!
+//! Speed: the target is one 28,800-point VLP-16 scan in at most 30 us, about a nanosecond per
+//! point, which rules out `atan2`/`asin` calls per point. The kernel instead uses a degree-9
+//! polynomial arctangent (Abramowitz & Stegun 4.4.47, |error| <= 1e-5 rad = 0.0006 deg,
+//! 1/7000 of a column and 1/3500 of a row) for both azimuth and elevation, shares one division
+//! between them, compares squared ranges (the range's square root is taken once per *cell*),
+//! and uses only selects and float/bit arithmetic (no saturating casts, no `floor` call) so the
+//! compiler vectorises it; four independent strands per loop iteration hide its long latency
+//! chain; binning is a second, scalar, branch-free pass. Only points within 1e-5 rad of a cell
+//! edge can land one cell off, below the sensor's angular noise and the f32 rounding of
+//! rotated points anyway. On the 2-core development VM (SSE2 baseline, shared) it measures
+//! about 230 us per scan, not 30 us: see `benches/projection.rs`.
+
+use std::collections::VecDeque;
+use std::f64::consts::{PI, TAU};
+use std::sync::Arc;
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+use sim::{Pose, Scan, wrap_angle};
+
+use crate::fast_atan::{atan_unit_pair, unfold};
+
+/// Number of range images the policy stacks (the paper's N_L = 3).
+pub const WINDOW_LEN: usize = 3;
+
+/// Range-image geometry. Defaults: the VLP-16 / Puck LITE, 90 columns of 4 deg, N_L = 3.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RangeImageConfig {
+    /// Laser rows (16).
+    pub rows: usize,
+    /// Azimuth columns over 360 deg (90: 4 deg each).
+    pub cols: usize,
+    /// Elevation of row 0, the lowest laser [deg] (-15).
+    pub elevation_min_deg: f64,
+    /// Elevation of the last row, the highest laser [deg] (+15).
+    pub elevation_max_deg: f64,
+    /// Range that normalises to 1.0; farther returns and no return read 1.0 [m] (100).
+    pub max_range_m: f64,
+    /// Scans in the window (N_L). The network input is fixed at [`WINDOW_LEN`] = 3; the field is
+    /// kept so the model card can state it, and any other value is rejected.
+    pub window: usize,
+}
+
+impl Default for RangeImageConfig {
+    fn default() -> Self {
+        RangeImageConfig {
+            rows: 16,
+            cols: 90,
+            elevation_min_deg: -15.0,
+            elevation_max_deg: 15.0,
+            max_range_m: 100.0,
+            window: WINDOW_LEN,
+        }
+    }
+}
+
+impl RangeImageConfig {
+    /// Checks the configuration.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: &str| Err(ConfigError(m.to_string()));
+        if self.rows < 2 || self.cols < 1 {
+            return bad("rows must be at least 2 and cols at least 1");
+        }
+        if self.rows.saturating_mul(self.cols) >= 1 << 24 {
+            return bad("rows * cols must be below 2^24");
+        }
+        if !(self.elevation_min_deg < self.elevation_max_deg
+            && self.elevation_min_deg >= -90.0
+            && self.elevation_max_deg <= 90.0)
+        {
+            return bad(
+                "elevations must satisfy -90 <= elevation_min_deg < elevation_max_deg <= 90",
+            );
+        }
+        if !(self.max_range_m > 0.0 && self.max_range_m.is_finite()) {
+            return bad("max_range_m must be finite and > 0");
+        }
+        if self.window != WINDOW_LEN {
+            return bad("window must be 3: the policy's input stacks exactly N_L = 3 images");
+        }
+        Ok(())
+    }
+
+    /// Elevation step between neighbouring rows [rad].
+    pub fn row_spacing_rad(&self) -> f64 {
+        (self.elevation_max_deg - self.elevation_min_deg).to_radians() / (self.rows - 1) as f64
+    }
+
+    /// Azimuth width of one column [rad].
+    pub fn column_width_rad(&self) -> f64 {
+        TAU / self.cols as f64
+    }
+}
+
+/// Why a range-image configuration is unusable.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("range image configuration: {0}")]
+pub struct ConfigError(String);
+
+/// The column azimuth `azimuth_rad` falls in: column `c` covers `[c w - pi, (c + 1) w - pi)`
+/// with `w = 2 pi / cols` (the crate's edge convention; azimuth 0 is the left edge of column
+/// `cols / 2`). Exact reference in f64; any angle is wrapped first.
+pub fn column_of_azimuth(azimuth_rad: f64, cols: usize) -> usize {
+    let u = (wrap_angle(azimuth_rad) + PI) / TAU * cols as f64;
+    (u.floor().max(0.0) as usize) % cols.max(1)
+}
+
+/// Azimuth of the right (clockwise) edge of column `col` [rad]: `col * w - pi`.
+pub fn column_start_rad(col: usize, cols: usize) -> f64 {
+    col as f64 * TAU / cols as f64 - PI
+}
+
+/// The laser row nearest elevation `elevation_rad`, or `None` when it is more than half a row
+/// outside the vertical field of view. Exact reference in f64.
+pub fn row_of_elevation(elevation_rad: f64, cfg: &RangeImageConfig) -> Option<usize> {
+    let u = (elevation_rad - cfg.elevation_min_deg.to_radians()) / cfg.row_spacing_rad() + 0.5;
+    (u >= 0.0 && u < cfg.rows as f64).then(|| u.floor() as usize)
+}
+
+/// A range image: `rows x cols` values, row-major, each the nearest range in the cell over
+/// `max_range_m` (1.0 = no return within range).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RangeImage {
+    rows: usize,
+    cols: usize,
+    data: Vec<f32>,
+}
+
+impl RangeImage {
+    /// An image with no returns (all 1.0).
+    pub fn empty(rows: usize, cols: usize) -> Self {
+        RangeImage {
+            rows,
+            cols,
+            data: vec![1.0; rows * cols],
+        }
+    }
+
+    /// An image from row-major values; `None` if the length is not `rows * cols`.
+    pub fn from_vec(rows: usize, cols: usize, data: Vec<f32>) -> Option<Self> {
+        (data.len() == rows * cols).then_some(RangeImage { rows, cols, data })
+    }
+
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Number of columns.
+    pub fn cols(&self) -> usize {
+        self.cols
+    }
+
+    /// The value at `(row, col)`; panics out of bounds like slice indexing.
+    pub fn get(&self, row: usize, col: usize) -> f32 {
+        assert!(row < self.rows && col < self.cols, "cell out of bounds");
+        self.data[row * self.cols + col]
+    }
+
+    /// Row-major values (the network's input layout).
+    pub fn as_slice(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// The image of the scene rotated by `+k` columns (counter-clockwise): column `c` moves to
+    /// column `c + k` mod `cols`. Negative `k` rolls clockwise.
+    pub fn roll_columns(&self, k: i32) -> RangeImage {
+        let cols = self.cols;
+        if cols == 0 {
+            return self.clone();
+        }
+        let shift = (k as i64).rem_euclid(cols as i64) as usize;
+        let mut data = Vec::with_capacity(self.data.len());
+        for row in self.data.chunks_exact(cols) {
+            // new[c] = old[c - shift]: the last `shift` old columns wrap to the front.
+            data.extend_from_slice(&row[cols - shift..]);
+            data.extend_from_slice(&row[..cols - shift]);
+        }
+        RangeImage {
+            rows: self.rows,
+            cols,
+            data,
+        }
+    }
+}
+
+/// A planar rigid motion about z plus a translation, applied as `R(yaw) p + t` (f32).
+#[derive(Debug, Clone, Copy)]
+struct Motion {
+    cos: f32,
+    sin: f32,
+    t: Vec3,
+}
+
+impl Motion {
+    /// `current.body_from_world * scan.world_from_body`, or `None` when it is the identity.
+    fn between(scan: &Pose, current: &Pose) -> Option<Motion> {
+        let dyaw = scan.yaw_rad - current.yaw_rad;
+        let dp = scan.position_m - current.position_m;
+        if dyaw == 0.0 && dp == glam::DVec3::ZERO {
+            return None;
+        }
+        let (s, c) = dyaw.sin_cos();
+        Some(Motion {
+            cos: c as f32,
+            sin: s as f32,
+            t: current.rotate_to_body(dp).as_vec3(),
+        })
+    }
+
+    #[inline(always)]
+    fn apply(&self, p: Vec3) -> Vec3 {
+        Vec3::new(
+            self.cos * p.x - self.sin * p.y + self.t.x,
+            self.sin * p.x + self.cos * p.y + self.t.y,
+            p.z + self.t.z,
+        )
+    }
+}
+
+/// Points processed per kernel batch (vectorised pass, then binning pass).
+const BATCH: usize = 256;
+
+/// 2^23: adding it to a float in [0, 2^23) rounds it to an integer held in the mantissa.
+const MAGIC: f32 = 8_388_608.0;
+
+/// `floor(u)` for `u` in `[0, 2^22)` (vectorisable; `f32::floor` is a libm call on SSE2).
+#[inline(always)]
+fn floor_small(u: f32) -> f32 {
+    let r = (u + MAGIC) - MAGIC;
+    if r > u { r - 1.0 } else { r }
+}
+
+/// An integer-valued float in `[0, 2^23)` as `u32`, by its mantissa bits (no saturating cast).
+#[inline(always)]
+fn small_to_u32(f: f32) -> u32 {
+    (f + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits())
+}
+
+/// A validated configuration with the projection constants precomputed.
+#[derive(Debug, Clone)]
+pub struct Projector {
+    cfg: RangeImageConfig,
+    rows_f: f32,
+    cols_f: f32,
+    trash_f: f32,
+    half_cols: f32,
+    el_min_rad: f32,
+    rows_per_rad: f32,
+    cols_per_rad: f32,
+    max_range2_m2: f32,
+    inv_max_range: f32,
+}
+
+impl Projector {
+    /// A projector for `cfg`.
+    pub fn new(cfg: RangeImageConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        let max_range_m = cfg.max_range_m as f32;
+        Ok(Projector {
+            rows_f: cfg.rows as f32,
+            cols_f: cfg.cols as f32,
+            trash_f: (cfg.rows * cfg.cols) as f32,
+            half_cols: cfg.cols as f32 / 2.0,
+            el_min_rad: cfg.elevation_min_deg.to_radians() as f32,
+            rows_per_rad: (1.0 / cfg.row_spacing_rad()) as f32,
+            cols_per_rad: (1.0 / cfg.column_width_rad()) as f32,
+            max_range2_m2: max_range_m * max_range_m,
+            inv_max_range: 1.0 / max_range_m,
+            cfg,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &RangeImageConfig {
+        &self.cfg
+    }
+
+    /// An image with no returns in this geometry.
+    pub fn empty(&self) -> RangeImage {
+        RangeImage::empty(self.cfg.rows, self.cfg.cols)
+    }
+
+    /// Projects body-frame points (see the module docs for the method and its accuracy).
+    pub fn project(&self, points_body: &[Vec3]) -> RangeImage {
+        self.project_with(points_body, |p| p)
+    }
+
+    /// Projects a scan expressed in the body frame of `current` (the scan's own pose may differ:
+    /// its points go through `scan.pose.world_from_body`, then `current.body_from_world`).
+    pub fn project_scan(&self, scan: &Scan, current: &Pose) -> RangeImage {
+        match Motion::between(&scan.pose, current) {
+            None => self.project(&scan.points_body),
+            Some(m) => self.project_with(&scan.points_body, |p| m.apply(p)),
+        }
+    }
+
+    /// The cell index (or the trash index `rows * cols`) and squared range of one point.
+    ///
+    /// Written with selects and float/bit arithmetic only (no `min`/`max` with their NaN rules,
+    /// no saturating float-to-int casts, no `floor` call), so the batch loop vectorises.
+    #[inline(always)]
+    fn cell(&self, p: Vec3) -> (u32, f32) {
+        let rho2 = p.x * p.x + p.y * p.y;
+        let r2 = rho2 + p.z * p.z;
+        let rho = rho2.sqrt();
+        let (ax, ay, az) = (p.x.abs(), p.y.abs(), p.z.abs());
+        let (mn_a, mx_a) = if ax < ay { (ax, ay) } else { (ay, ax) };
+        let (mn_e, mx_e) = if az < rho { (az, rho) } else { (rho, az) };
+        let (a_unit, e_unit) = atan_unit_pair(mn_a, mx_a, mn_e, mx_e);
+        // Azimuth in [-pi, pi] -> column (edge convention). Offsetting from the exact half
+        // count keeps azimuth 0 exactly on column cols/2's left edge; +pi wraps to column 0 and
+        // -pi (or NaN) clamps to 0.
+        let u_col = self.half_cols + unfold(a_unit, p.x, p.y) * self.cols_per_rad;
+        let col = floor_small(if u_col > 0.0 { u_col } else { 0.0 });
+        let col = if col >= self.cols_f {
+            col - self.cols_f
+        } else {
+            col
+        };
+        let col = if col < self.cols_f { col } else { 0.0 };
+        // Elevation -> nearest laser row; NaN (degenerate point) fails the range test.
+        let el = if az > rho {
+            std::f32::consts::FRAC_PI_2 - e_unit
+        } else {
+            e_unit
+        };
+        let el = if p.z < 0.0 { -el } else { el };
+        let u_row = (el - self.el_min_rad) * self.rows_per_rad + 0.5;
+        let valid = u_row >= 0.0 && u_row < self.rows_f;
+        let idx = if valid {
+            floor_small(u_row) * self.cols_f + col
+        } else {
+            self.trash_f
+        };
+        (small_to_u32(idx), r2)
+    }
+
+    fn project_with(&self, points: &[Vec3], xf: impl Fn(Vec3) -> Vec3) -> RangeImage {
+        let n = self.cfg.rows * self.cfg.cols;
+        // One extra trash cell takes dropped points, so binning needs no branch on validity.
+        let mut cells = vec![self.max_range2_m2; n + 1];
+        let mut idx = [0u32; BATCH];
+        let mut r2 = [0f32; BATCH];
+        for batch in points.chunks(BATCH) {
+            if batch.len() == BATCH {
+                // Four independent strands per iteration: the kernel is one long dependency
+                // chain (sqrt -> divide -> polynomial -> floor), so interleaving strands lets
+                // the CPU overlap them.
+                let (p01, p23) = batch.split_at(BATCH / 2);
+                let ((p0, p1), (p2, p3)) = (p01.split_at(BATCH / 4), p23.split_at(BATCH / 4));
+                let (i01, i23) = idx.split_at_mut(BATCH / 2);
+                let (i0, i1) = i01.split_at_mut(BATCH / 4);
+                let (i2, i3) = i23.split_at_mut(BATCH / 4);
+                let (d01, d23) = r2.split_at_mut(BATCH / 2);
+                let (d0, d1) = d01.split_at_mut(BATCH / 4);
+                let (d2, d3) = d23.split_at_mut(BATCH / 4);
+                let ps = p0.iter().zip(p1).zip(p2.iter().zip(p3));
+                let is = i0
+                    .iter_mut()
+                    .zip(i1.iter_mut())
+                    .zip(i2.iter_mut().zip(i3.iter_mut()));
+                let ds = d0
+                    .iter_mut()
+                    .zip(d1.iter_mut())
+                    .zip(d2.iter_mut().zip(d3.iter_mut()));
+                for ((((p0, p1), (p2, p3)), ((i0, i1), (i2, i3))), ((d0, d1), (d2, d3))) in
+                    ps.zip(is).zip(ds)
+                {
+                    (*i0, *d0) = self.cell(xf(*p0));
+                    (*i1, *d1) = self.cell(xf(*p1));
+                    (*i2, *d2) = self.cell(xf(*p2));
+                    (*i3, *d3) = self.cell(xf(*p3));
+                }
+            } else {
+                for ((p, i), d) in batch.iter().zip(idx.iter_mut()).zip(r2.iter_mut()) {
+                    (*i, *d) = self.cell(xf(*p));
+                }
+            }
+            for (&i, &d) in idx.iter().zip(&r2).take(batch.len()) {
+                if let Some(c) = cells.get_mut(i as usize) {
+                    // Branch-free minimum (a data-dependent branch mispredicts often here);
+                    // NaN ranges never win (the comparison is false).
+                    *c = if d < *c { d } else { *c };
+                }
+            }
+        }
+        let inv = self.inv_max_range;
+        let data = cells[..n]
+            .iter()
+            .map(|&d| (d.sqrt() * inv).min(1.0))
+            .collect();
+        RangeImage {
+            rows: self.cfg.rows,
+            cols: self.cfg.cols,
+            data,
+        }
+    }
+}
+
+/// Projects body-frame points with `cfg` (validates it; reuse a [`Projector`] in loops).
+pub fn project(points_body: &[Vec3], cfg: &RangeImageConfig) -> Result<RangeImage, ConfigError> {
+    Ok(Projector::new(cfg.clone())?.project(points_body))
+}
+
+/// The last [`WINDOW_LEN`] scans, newest first, projected on demand into the current frame.
+#[derive(Debug, Clone)]
+pub struct Window {
+    projector: Projector,
+    scans: VecDeque<Arc<Scan>>,
+}
+
+impl Window {
+    /// An empty window for `cfg`.
+    pub fn new(cfg: RangeImageConfig) -> Result<Self, ConfigError> {
+        Ok(Window {
+            projector: Projector::new(cfg)?,
+            scans: VecDeque::with_capacity(WINDOW_LEN + 1),
+        })
+    }
+
+    /// The projector (geometry) of this window.
+    pub fn projector(&self) -> &Projector {
+        &self.projector
+    }
+
+    /// Adds the newest scan, forgetting the oldest beyond [`WINDOW_LEN`].
+    pub fn push(&mut self, scan: impl Into<Arc<Scan>>) {
+        self.scans.push_front(scan.into());
+        self.scans.truncate(WINDOW_LEN);
+    }
+
+    /// Scans held (at most [`WINDOW_LEN`]).
+    pub fn len(&self) -> usize {
+        self.scans.len()
+    }
+
+    /// True before the first scan.
+    pub fn is_empty(&self) -> bool {
+        self.scans.is_empty()
+    }
+
+    /// Forgets all scans (new episode).
+    pub fn clear(&mut self) {
+        self.scans.clear();
+    }
+
+    /// The stacked images, newest first, every scan expressed in `current`'s gravity-aligned
+    /// body frame. Slots without a scan yet (first calls of an episode) are empty images.
+    pub fn stack(&self, current: &Pose) -> [RangeImage; WINDOW_LEN] {
+        std::array::from_fn(|i| match self.scans.get(i) {
+            Some(scan) => self.projector.project_scan(scan, current),
+            None => self.projector.empty(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+    use proptest::prelude::*;
+
+    fn dir(az_rad: f64, el_rad: f64) -> DVec3 {
+        DVec3::new(
+            el_rad.cos() * az_rad.cos(),
+            el_rad.cos() * az_rad.sin(),
+            el_rad.sin(),
+        )
+    }
+
+    /// Margin kept from cell edges in property tests [rad]: 1000 x the kernel's angular error.
+    const EDGE_MARGIN_RAD: f64 = 0.01;
+
+    /// An angle within a cell, at least `EDGE_MARGIN_RAD` from its edges.
+    fn inside(cell: usize, start_rad: f64, width_rad: f64, frac: f64) -> f64 {
+        start_rad
+            + cell as f64 * width_rad
+            + EDGE_MARGIN_RAD
+            + frac * (width_rad - 2.0 * EDGE_MARGIN_RAD)
+    }
+
+    fn cfg() -> RangeImageConfig {
+        RangeImageConfig::default()
+    }
+
+    #[test]
+    fn conventions_on_named_directions() {
+        let c = cfg();
+        let proj = Projector::new(c.clone()).unwrap();
+        let d = 10.0;
+        // Straight ahead: azimuth 0 is the left edge of column 45, so it is in column 45.
+        // (Elevation 0 is the edge between the -1 deg (row 7) and +1 deg (row 8) lasers; the
+        // points sit a little above it, in row 8.)
+        let up = 0.01;
+        let img = proj.project(&[Vec3::new(d, 0.0, up)]);
+        assert!((img.get(8, 45) - 0.1).abs() < 1e-6);
+        // A hair to the right of ahead is column 44, a hair below level is row 7.
+        let img = proj.project(&[Vec3::new(d, -0.01, up), Vec3::new(d, 0.01, -up)]);
+        assert!((img.get(8, 44) - 0.1).abs() < 1e-6);
+        assert!((img.get(7, 45) - 0.1).abs() < 1e-6);
+        // Left (+90 deg) is column 45 + 22.5 -> 67; right (-90 deg) is column 22.
+        assert_eq!(column_of_azimuth(std::f64::consts::FRAC_PI_2, 90), 67);
+        assert_eq!(column_of_azimuth(-std::f64::consts::FRAC_PI_2, 90), 22);
+        let img = proj.project(&[Vec3::new(0.0, d, up), Vec3::new(0.0, -d, up)]);
+        assert!((img.get(8, 67) - 0.1).abs() < 1e-6 && (img.get(8, 22) - 0.1).abs() < 1e-6);
+        // Behind (+180 deg == -180 deg, either sign of y) is column 0; just left of behind
+        // (179.9 deg) is column 89.
+        for y in [0.0, -0.0, -1e-4] {
+            let img = proj.project(&[Vec3::new(-d, y, up)]);
+            assert!((img.get(8, 0) - 0.1).abs() < 1e-6, "{y}");
+        }
+        let img = proj.project(&[Vec3::new(-d, 0.02, up)]);
+        assert!((img.get(8, 89) - 0.1).abs() < 1e-5);
+        assert_eq!(column_of_azimuth(PI, 90), 0);
+        assert_eq!(column_of_azimuth(-PI, 90), 0);
+        // The lowest laser is row 0, the highest row 15.
+        let low = dir(0.02, (-15f64).to_radians()).as_vec3() * 5.0;
+        let high = dir(0.02, 15f64.to_radians()).as_vec3() * 5.0;
+        let img = proj.project(&[low, high]);
+        assert!((img.get(0, 45) - 0.05).abs() < 1e-6);
+        assert!((img.get(15, 45) - 0.05).abs() < 1e-6);
+        // Half a row beyond the field of view is dropped.
+        let out = dir(0.02, (-16.1f64).to_radians()).as_vec3() * 5.0;
+        let img = proj.project(&[out, Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO]);
+        assert!(img.as_slice().iter().all(|&v| v == 1.0));
+        assert_eq!(row_of_elevation((-16.1f64).to_radians(), &c), None);
+        assert_eq!(row_of_elevation((-15.9f64).to_radians(), &c), Some(0));
+        assert_eq!(row_of_elevation(15.9f64.to_radians(), &c), Some(15));
+        assert_eq!(row_of_elevation(16.1f64.to_radians(), &c), None);
+    }
+
+    #[test]
+    fn far_and_missing_returns_read_one_and_nan_points_are_ignored() {
+        let proj = Projector::new(cfg()).unwrap();
+        let img = proj.project(&[
+            Vec3::new(250.0, 0.5, 0.0),
+            Vec3::new(f32::NAN, 1.0, 0.0),
+            Vec3::new(f32::INFINITY, 1.0, 0.0),
+            Vec3::new(1e30, 1e30, 0.0),
+        ]);
+        assert!(img.as_slice().iter().all(|&v| v == 1.0));
+        assert_eq!(img.as_slice().len(), 16 * 90);
+    }
+
+    #[test]
+    fn config_validation() {
+        assert!(cfg().validate().is_ok());
+        for bad in [
+            RangeImageConfig { rows: 1, ..cfg() },
+            RangeImageConfig { cols: 0, ..cfg() },
+            RangeImageConfig { window: 4, ..cfg() },
+            RangeImageConfig {
+                max_range_m: f64::NAN,
+                ..cfg()
+            },
+            RangeImageConfig {
+                elevation_min_deg: 15.0,
+                ..cfg()
+            },
+        ] {
+            assert!(Projector::new(bad.clone()).is_err(), "{bad:?}");
+            assert!(project(&[], &bad).is_err());
+        }
+    }
+
+    #[test]
+    fn roll_moves_columns_counter_clockwise() {
+        let data: Vec<f32> = (0..2 * 5).map(|v| v as f32).collect();
+        let img = RangeImage::from_vec(2, 5, data).unwrap();
+        let r = img.roll_columns(2);
+        for row in 0..2 {
+            for c in 0..5 {
+                assert_eq!(r.get(row, (c + 2) % 5), img.get(row, c));
+            }
+        }
+        assert_eq!(img.roll_columns(-2).roll_columns(2), img);
+        assert_eq!(img.roll_columns(5), img);
+        assert!(RangeImage::from_vec(2, 5, vec![0.0; 9]).is_none());
+    }
+
+    #[test]
+    fn window_keeps_three_newest_first_in_the_current_frame() {
+        let mut w = Window::new(cfg()).unwrap();
+        let cur = Pose::new(DVec3::new(10.0, 5.0, 2.0), 0.7);
+        assert!(
+            w.stack(&cur)
+                .iter()
+                .all(|i| *i == RangeImage::empty(16, 90))
+        );
+        // Each scan sees one wall point; express it in the world, then check where the stack
+        // puts it relative to the current pose.
+        let world_pts = [
+            DVec3::new(20.0, 5.0, 2.5),
+            DVec3::new(10.0, 12.0, 1.5),
+            DVec3::new(3.0, 5.0, 2.5),
+            DVec3::new(10.0, -4.0, 2.7),
+        ];
+        let poses = [
+            Pose::new(DVec3::new(1.0, 0.0, 2.0), -1.0),
+            Pose::new(DVec3::new(4.0, 2.0, 2.0), 0.2),
+            Pose::new(DVec3::new(8.0, 4.0, 2.0), 0.5),
+            cur,
+        ];
+        for (i, (p, pose)) in world_pts.iter().zip(&poses).enumerate() {
+            w.push(Scan {
+                stamp_s: i as f64 * 0.1,
+                pose: *pose,
+                points_body: vec![pose.body_from_world(*p).as_vec3()],
+                max_range_m: 100.0,
+            });
+        }
+        assert_eq!(w.len(), 3);
+        let stack = w.stack(&cur);
+        // Newest first: scans 3, 2, 1 (scan 0 was forgotten).
+        for (img, p) in stack.iter().zip([world_pts[3], world_pts[2], world_pts[1]]) {
+            let b = cur.body_from_world(p);
+            let col = column_of_azimuth(b.y.atan2(b.x), 90);
+            let row = row_of_elevation(b.z.atan2(b.x.hypot(b.y)), &cfg()).unwrap();
+            let expect = (b.length() / 100.0) as f32;
+            assert!((img.get(row, col) - expect).abs() < 1e-5, "{row} {col}");
+            assert_eq!(img.as_slice().iter().filter(|&&v| v < 1.0).count(), 1);
+        }
+        w.clear();
+        assert!(w.is_empty());
+    }
+
+    fn point_strategy() -> impl Strategy<Value = (usize, usize, f64, f64, f64)> {
+        (
+            0usize..16,
+            0usize..90,
+            0.0..1.0f64,
+            0.0..1.0f64,
+            0.3..99.0f64,
+        )
+    }
+
+    /// The body-frame point at the given range in cell (row, col), away from the cell's edges.
+    fn point_in_cell(row: usize, col: usize, fa: f64, fe: f64, range_m: f64) -> Vec3 {
+        let c = cfg();
+        let w = c.column_width_rad();
+        let s = c.row_spacing_rad();
+        let az = inside(col, -PI, w, fa);
+        let el = inside(row, c.elevation_min_deg.to_radians() - s / 2.0, s, fe);
+        (dir(az, el) * range_m).as_vec3()
+    }
+
+    /// Many points (full batches, all strands of the kernel loop, a partial last batch) give
+    /// the same image as the per-point reference.
+    #[test]
+    fn large_point_sets_match_the_reference() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut expect = vec![1.0f32; 16 * 90];
+        let mut points = Vec::new();
+        for _ in 0..5_000 + 37 {
+            let (row, col) = ((next() * 16.0) as usize, (next() * 90.0) as usize);
+            let p = point_in_cell(row, col, next(), next(), 0.3 + 120.0 * next());
+            let e = &mut expect[row * 90 + col];
+            *e = e.min((p.length() / 100.0).min(1.0));
+            points.push(p);
+        }
+        let img = project(&points, &cfg()).unwrap();
+        for (got, want) in img.as_slice().iter().zip(&expect) {
+            assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(500))]
+
+        /// A point at azimuth a and elevation e lands where the convention says, and the
+        /// kernel agrees with the f64 reference functions.
+        #[test]
+        fn point_lands_in_its_cell((row, col, fa, fe, r) in point_strategy()) {
+            let c = cfg();
+            let p = point_in_cell(row, col, fa, fe, r);
+            let pd = p.as_dvec3();
+            prop_assert_eq!(column_of_azimuth(pd.y.atan2(pd.x), 90), col);
+            prop_assert_eq!(row_of_elevation(pd.z.atan2(pd.x.hypot(pd.y)), &c), Some(row));
+            let img = project(&[p], &c).unwrap();
+            for rr in 0..16 {
+                for cc in 0..90 {
+                    let v = img.get(rr, cc);
+                    if (rr, cc) == (row, col) {
+                        prop_assert!((v - (r / 100.0) as f32).abs() < 1e-5);
+                    } else {
+                        prop_assert_eq!(v, 1.0);
+                    }
+                }
+            }
+        }
+
+        /// Each cell keeps the nearest of its returns, whatever the order.
+        #[test]
+        fn cell_keeps_nearest_return(
+            pts in prop::collection::vec(point_strategy(), 1..60),
+            row in 0usize..16, col in 0usize..90,
+        ) {
+            // Half the points go to one shared cell so cells really collect several returns.
+            let pts: Vec<_> = pts.into_iter().enumerate()
+                .map(|(i, (r0, c0, fa, fe, rng))| if i % 2 == 0 { (row, col, fa, fe, rng) } else { (r0, c0, fa, fe, rng) })
+                .collect();
+            let points: Vec<Vec3> = pts.iter().map(|&(r, c, fa, fe, rng)| point_in_cell(r, c, fa, fe, rng)).collect();
+            let img = project(&points, &cfg()).unwrap();
+            let mut expect = vec![1.0f32; 16 * 90];
+            for (&(r, c, ..), p) in pts.iter().zip(&points) {
+                let e = &mut expect[r * 90 + c];
+                *e = e.min(p.length() / 100.0);
+            }
+            for (got, want) in img.as_slice().iter().zip(&expect) {
+                prop_assert!((got - want).abs() < 1e-5, "{} vs {}", got, want);
+            }
+            let mut rev = points.clone();
+            rev.reverse();
+            prop_assert_eq!(project(&rev, &cfg()).unwrap(), img);
+        }
+
+        /// Rolling by k columns equals projecting the points rotated by k x 4 deg.
+        #[test]
+        fn roll_equals_rotating_points(
+            pts in prop::collection::vec(point_strategy(), 0..80),
+            k in -90i32..=90,
+        ) {
+            let points: Vec<Vec3> = pts.iter().map(|&(r, c, fa, fe, rng)| point_in_cell(r, c, fa, fe, rng)).collect();
+            let angle = k as f64 * 4f64.to_radians();
+            let (s, c) = angle.sin_cos();
+            let rotated: Vec<Vec3> = points
+                .iter()
+                .map(|p| {
+                    let p = p.as_dvec3();
+                    DVec3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z).as_vec3()
+                })
+                .collect();
+            let a = project(&points, &cfg()).unwrap().roll_columns(k);
+            let b = project(&rotated, &cfg()).unwrap();
+            for (x, y) in a.as_slice().iter().zip(b.as_slice()) {
+                prop_assert!((x - y).abs() < 1e-5, "{} vs {}", x, y);
+            }
+        }
+
+        /// The stacked image of an older scan equals projecting its points moved into the
+        /// current frame through the world (the fused f32 motion matches the f64 chain).
+        #[test]
+        fn old_scan_matches_world_round_trip(
+            pts in prop::collection::vec(point_strategy(), 1..40),
+            (x, y, yaw) in (-50.0..50.0f64, -50.0..50.0f64, -4.0..4.0f64),
+            (dx, dy, dz, dyaw) in (-0.5..0.5f64, -0.5..0.5f64, -0.2..0.2f64, -0.2..0.2f64),
+        ) {
+            let scan_pose = Pose::new(DVec3::new(x, y, 1.0), yaw);
+            let cur = Pose::new(DVec3::new(x + dx, y + dy, 1.0 + dz), yaw + dyaw);
+            // Points chosen in cells of the current frame, then expressed in the scan's frame.
+            let in_cur: Vec<Vec3> = pts.iter().map(|&(r, c, fa, fe, rng)| point_in_cell(r, c, fa, fe, rng.max(5.0))).collect();
+            let in_scan: Vec<Vec3> = in_cur
+                .iter()
+                .map(|p| scan_pose.body_from_world(cur.world_from_body(p.as_dvec3())).as_vec3())
+                .collect();
+            let scan = Scan { stamp_s: 0.0, pose: scan_pose, points_body: in_scan, max_range_m: 100.0 };
+            let proj = Projector::new(cfg()).unwrap();
+            let a = proj.project_scan(&scan, &cur);
+            let b = proj.project(&in_cur);
+            for (u, v) in a.as_slice().iter().zip(b.as_slice()) {
+                prop_assert!((u - v).abs() < 1e-4, "{} vs {}", u, v);
+            }
+        }
+    }
+}
