@@ -58,6 +58,13 @@ pub struct GbConfig {
     /// A vertex is a frontier when (unknown voxels x voxel size) / (rays x gain range) reaches
     /// this fraction (`frontier_percentage_threshold`: 0.1; 1440 unknown voxels at defaults).
     pub frontier_unknown_fraction: f64,
+    /// Weaker unknown fraction (same measure as `frontier_unknown_fraction`) that still counts
+    /// as exploration gain (our choice, 0.005 = 72 unknown voxels at defaults): a local path
+    /// whose vertices see this much keeps being flown instead of repositioning or finishing,
+    /// and leaves that see this much become global frontiers. In long straight tunnels the
+    /// LiDAR (100 m) maps far beyond the 20 m gain rays, so the far ends of the local graph
+    /// rarely reach the 10 % frontier fraction although the unknown space lies just beyond.
+    pub gain_unknown_fraction: f64,
     /// Path length penalty lambda in `gain * exp(-lambda * distance)` [1/m] (0.02).
     pub path_length_penalty_per_m: f64,
     /// Direction penalty in `exp(-lambda2 * DTW / length^2)` (`path_direction_penalty`: 0.01).
@@ -117,6 +124,7 @@ impl Default for GbConfig {
             free_voxel_gain: 2.0,
             occupied_voxel_gain: 0.0,
             frontier_unknown_fraction: 0.1,
+            gain_unknown_fraction: 0.005,
             path_length_penalty_per_m: 0.02,
             path_direction_penalty: 0.01,
             dtw_step_m: 0.2,
@@ -283,6 +291,14 @@ impl GbConfig {
         }
         if !(self.frontier_unknown_fraction > 0.0 && self.frontier_unknown_fraction <= 1.0) {
             return Err(invalid("frontier_unknown_fraction", "must be in (0, 1]"));
+        }
+        if !(self.gain_unknown_fraction > 0.0
+            && self.gain_unknown_fraction <= self.frontier_unknown_fraction)
+        {
+            return Err(invalid(
+                "gain_unknown_fraction",
+                "must be in (0, frontier_unknown_fraction]",
+            ));
         }
         if !(self.dtw_step_m > 0.0) {
             return Err(invalid("dtw_step_m", "must be > 0"));

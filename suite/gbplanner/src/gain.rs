@@ -90,6 +90,7 @@ pub struct GainModel {
     range_m: f32,
     weights: [f64; 3],
     frontier_unknown_voxels: f64,
+    gain_unknown_voxels: f64,
 }
 
 impl GainModel {
@@ -120,6 +121,7 @@ impl GainModel {
                 c.occupied_voxel_gain,
             ],
             frontier_unknown_voxels: c.frontier_unknown_fraction * full / f64::from(c.map.voxel_m),
+            gain_unknown_voxels: c.gain_unknown_fraction * full / f64::from(c.map.voxel_m),
         }
     }
 
@@ -131,6 +133,16 @@ impl GainModel {
     /// Unknown voxels a vertex needs to be a frontier.
     pub fn frontier_unknown_voxels(&self) -> f64 {
         self.frontier_unknown_voxels
+    }
+
+    /// Unknown voxels a vertex needs to count as exploration gain (`gain_unknown_fraction`).
+    pub fn gain_unknown_voxels(&self) -> f64 {
+        self.gain_unknown_voxels
+    }
+
+    /// True if a vertex saw enough unknown voxels to count as exploration gain.
+    pub fn has_gain(&self, g: &VolumetricGain) -> bool {
+        f64::from(g.unknown) >= self.gain_unknown_voxels
     }
 
     /// Gain at `p`, counting only voxels inside `bound` (intersected with p +- range); `None`

@@ -83,6 +83,10 @@ pub struct IterationTiming {
     pub global_vertices: usize,
     /// Frontiers left in the global graph.
     pub global_frontiers: usize,
+    /// Most unknown voxels any local vertex's rays saw.
+    pub max_vertex_unknown: u32,
+    /// Most unknown voxels any vertex of the chosen local path saw.
+    pub best_path_unknown: u32,
 }
 
 impl IterationTiming {
@@ -102,6 +106,8 @@ impl IterationTiming {
             ("map_blocks", self.map_blocks as f64),
             ("global_vertices", self.global_vertices as f64),
             ("global_frontiers", self.global_frontiers as f64),
+            ("max_vertex_unknown", f64::from(self.max_vertex_unknown)),
+            ("best_path_unknown", f64::from(self.best_path_unknown)),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
@@ -362,7 +368,7 @@ impl GbPlanner {
             .filter(|p| {
                 p.vertices
                     .last()
-                    .is_some_and(|v| round.gains[*v as usize].is_frontier)
+                    .is_some_and(|v| self.model.has_gain(&round.gains[*v as usize]))
             })
             .collect();
         leaves.sort_by(|a, b| {
@@ -432,7 +438,7 @@ impl GbPlanner {
         #[cfg(not(feature = "parallel"))]
         let gains: Vec<VolumetricGain> = positions.iter().map(eval).collect();
         for (v, g) in frontiers.into_iter().zip(gains) {
-            self.global.set_frontier(v, g.is_frontier, g.gain);
+            self.global.set_frontier(v, model.has_gain(&g), g.gain);
         }
     }
 
@@ -556,6 +562,15 @@ impl Planner for GbPlanner {
                 self.add_frontiers(r, root_global);
             }
             t.graph_vertices = r.graph.len();
+            t.max_vertex_unknown = r.gains.iter().map(|g| g.unknown).max().unwrap_or(0);
+            t.best_path_unknown = r.best.map_or(0, |b| {
+                r.paths[b]
+                    .vertices
+                    .iter()
+                    .map(|v| r.gains[*v as usize].unknown)
+                    .max()
+                    .unwrap_or(0)
+            });
             t.graph_edges = r.graph.edge_count();
         }
         self.recheck_frontiers(before);
@@ -594,6 +609,21 @@ impl Planner for GbPlanner {
             (len > c.path_length_min_m).then_some(pts)
         });
 
+        // Exploration gain left on the chosen local path (unknown space its vertices see).
+        let local_gain = local_path.is_some()
+            && round.as_ref().is_some_and(|r| {
+                r.best.is_some_and(|b| {
+                    r.paths[b]
+                        .vertices
+                        .iter()
+                        .any(|v| self.model.has_gain(&r.gains[*v as usize]))
+                })
+            });
+        if self.no_frontier_rounds >= c.global_trigger_rounds && local_gain {
+            // gbplanner1 resets its low-gain counter when it triggers; while the best local
+            // path still has gain we keep exploring locally instead of repositioning.
+            self.no_frontier_rounds = 0;
+        }
         if self.no_frontier_rounds >= c.global_trigger_rounds || local_path.is_none() {
             let t0 = Instant::now();
             let global = self.global.best_frontier_path(
@@ -614,7 +644,8 @@ impl Planner for GbPlanner {
                     ..Plan::default()
                 });
             }
-            if self.global.ever_had_frontier() {
+            self.no_frontier_rounds = 0;
+            if self.global.ever_had_frontier() && !local_gain {
                 self.last_end = Some(root_global);
                 self.finish(t, t_start, PlanKind::Done);
                 return Ok(Plan {

@@ -326,3 +326,42 @@ fn hidden_branches_are_both_explored_and_the_mission_finishes() {
     // With this seed the side branch is done first and the U is reached by repositioning.
     assert!(globals >= 1, "no global repositioning");
 }
+
+#[test]
+fn a_long_straight_tunnel_is_not_done_before_its_far_end() {
+    // 80 m of straight tube seen end to end by the 100 m LiDAR: the 20 m gain rays of the
+    // local graph rarely reach the 10 % frontier fraction, but the far end still has gain.
+    // The planner must keep flying (or reposition) until it gets there, not report done.
+    let world = TubeWorld {
+        segments: vec![(Vec3::ZERO, Vec3::new(80.0, 0.0, 0.0))],
+        radius_m: 2.0,
+    };
+    let mut pose = sim::Pose::new(DVec3::new(4.0, 0.0, 0.0), 0.0);
+    let mut p = GbPlanner::new(GbConfig::default(), 4).unwrap();
+    let mut scans = start(&mut p, &world, pose);
+    let mut max_x = pose.position_m.x;
+    for _ in 0..80 {
+        let plan = p.plan(&obs(pose, &scans)).unwrap();
+        if plan.done {
+            break;
+        }
+        pose = fly(&mut p, &world, &plan, 600);
+        max_x = max_x.max(pose.position_m.x);
+        scans = vec![Arc::new(world.sweep(pose, 600, 0.0))];
+    }
+    assert!(
+        max_x > 65.0,
+        "reached x = {max_x:.1} only; last {:?}",
+        p.last_timing()
+    );
+}
+
+#[test]
+fn gain_fraction_must_not_exceed_the_frontier_fraction() {
+    let c = GbConfig {
+        gain_unknown_fraction: 0.2,
+        ..GbConfig::default()
+    };
+    let err = GbPlanner::new(c, 0).unwrap_err().to_string();
+    assert!(err.contains("gain_unknown_fraction"), "{err}");
+}

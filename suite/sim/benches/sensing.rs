@@ -21,6 +21,15 @@ fn world(name: &str) -> (World, Pose) {
     (world, start)
 }
 
+/// parry3d's TriMesh as the caster, for the same-run comparison with the default wide BVH.
+struct Parry<'a>(&'a World);
+
+impl sim::RayCaster for Parry<'_> {
+    fn cast(&self, origin: glam::Vec3, dir: glam::Vec3, max_m: f32) -> Option<f32> {
+        self.0.cast_parry(origin, dir, max_m)
+    }
+}
+
 fn sensing(c: &mut Criterion) {
     let lidar = Lidar::new(LidarConfig::default()).unwrap();
     for name in ["t-junction.yaml", "mine.yaml"] {
@@ -28,6 +37,9 @@ fn sensing(c: &mut Criterion) {
         let label = name.trim_end_matches(".yaml");
         c.bench_function(&format!("sweep_1thread/{label}"), |b| {
             b.iter(|| lidar.sweep(&world, &pose, 0, false));
+        });
+        c.bench_function(&format!("sweep_1thread_parry/{label}"), |b| {
+            b.iter(|| lidar.sweep(&Parry(&world), &pose, 0, false));
         });
         c.bench_function(&format!("sweep_parallel/{label}"), |b| {
             b.iter(|| lidar.sweep(&world, &pose, 0, true));

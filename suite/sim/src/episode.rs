@@ -298,7 +298,7 @@ pub fn run_episode(
         if step.is_multiple_of(100) {
             trajectory.push((mission_s, pose));
         }
-        if !world.robot_box_free(&pose, &config.robot) {
+        if world.robot_box_touches_wall(&pose, &config.robot) {
             break 'episode (
                 Termination::Collision,
                 format!(

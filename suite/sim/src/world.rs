@@ -66,8 +66,12 @@ impl std::fmt::Debug for World {
     }
 }
 
-/// A fixed, slightly tilted direction for parity tests, so rays never run along a wall.
-const PARITY_DIR: Vec3 = Vec3::new(0.012_345, 0.037_1, 0.999_237);
+/// Fixed, slightly tilted directions for parity tests, so rays never run along a wall.
+const PARITY_DIRS: [[f32; 3]; 3] = [
+    [0.012_345, 0.037_1, 0.999_237],
+    [0.577_1, -0.031_7, 0.816_2],
+    [-0.403_9, 0.691_3, -0.599_4],
+];
 
 impl World {
     /// A world from a surface mesh.
@@ -139,10 +143,18 @@ impl World {
         self.surface.triangles.len()
     }
 
-    /// Is `p` in free space (inside the closed surface)? Parity of crossings along a ray.
+    /// Is `p` in free space (inside the closed surface)? Parity of crossings along three
+    /// non-collinear rays, by majority: a single ray can miscount where it grazes a shared
+    /// triangle edge (ray/triangle tests are not watertight there), two rarely do at once.
     pub fn contains_point(&self, p: DVec3) -> bool {
-        let dir = PARITY_DIR.normalize();
-        let mut origin = p.as_vec3();
+        let votes = PARITY_DIRS
+            .iter()
+            .filter(|d| self.odd_crossings(p.as_vec3(), Vec3::from(**d).normalize()))
+            .count();
+        votes >= 2
+    }
+
+    fn odd_crossings(&self, mut origin: Vec3, dir: Vec3) -> bool {
         let mut crossings = 0u32;
         let far = (self.hi - self.lo).length() + 1.0;
         while let Some(t) = self.cast(origin, dir, far) {
@@ -155,20 +167,24 @@ impl World {
         crossings % 2 == 1
     }
 
-    /// Is the yawed robot box at `pose` entirely in free space (no wall contact)?
-    pub fn robot_box_free(&self, pose: &Pose, robot: &RobotBox) -> bool {
+    /// Does the yawed robot box at `pose` touch the surface? (The episode's collision test:
+    /// a box that started inside cannot leave the free space without touching a wall.)
+    pub fn robot_box_touches_wall(&self, pose: &Pose, robot: &RobotBox) -> bool {
         let half = (DVec3::from(robot.size_m) / 2.0).as_vec3();
         let cuboid = Cuboid::new(half);
         let box_pose = ParryPose::from_parts(
             pose.position_m.as_vec3(),
             glam::Quat::from_rotation_z(pose.yaw_rad as f32),
         );
-        let touching =
-            parry3d::query::intersection_test(&ParryPose::IDENTITY, &self.mesh, &box_pose, &cuboid)
-                .map(|i| i.intersecting)
-                // Unsupported cannot happen for a trimesh against a cuboid; count it as a collision.
-                .unwrap_or(true);
-        !touching && self.contains_point(pose.position_m)
+        parry3d::query::intersection_test(&ParryPose::IDENTITY, &self.mesh, &box_pose, &cuboid)
+            .map(|i| i.intersecting)
+            // Unsupported cannot happen for a trimesh against a cuboid; count it as a collision.
+            .unwrap_or(true)
+    }
+
+    /// Is the yawed robot box at `pose` entirely in free space (no wall contact, inside)?
+    pub fn robot_box_free(&self, pose: &Pose, robot: &RobotBox) -> bool {
+        !self.robot_box_touches_wall(pose, robot) && self.contains_point(pose.position_m)
     }
 }
 
