@@ -176,11 +176,19 @@ impl Planner for Gap {
         let back_n = (std::f64::consts::PI / step).floor() as i64;
         let backward = (n + 1..=back_n).flat_map(|k| [k as f64 * step, -(k as f64) * step]);
         let need = c.step_m + c.robot_size_m[0] / 2.0 + c.lookahead_m;
-        let (az, depth) = match self.deepest(&points, forward) {
+        // Ahead if it is open; otherwise turn back if that is open; otherwise the deeper of
+        // the two (a short step is better than giving up).
+        let ahead = self.deepest(&points, forward);
+        let (az, depth) = match ahead {
             Some((az, d)) if d >= need => (az, d),
-            _ => self
-                .deepest(&points, backward)
-                .ok_or_else(|| PlanError::NoPath("no azimuth to search".into()))?,
+            _ => {
+                let behind = self.deepest(&points, backward);
+                [ahead, behind]
+                    .into_iter()
+                    .flatten()
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                    .ok_or_else(|| PlanError::NoPath("no azimuth to search".into()))?
+            }
         };
         let len = c.step_m.min(depth - c.robot_size_m[0] / 2.0 - c.margin_m);
         if len < 0.2 {

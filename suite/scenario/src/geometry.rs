@@ -39,7 +39,9 @@ impl CrossSection {
                 let walls_half_h = (arch_v + height_m / 2.0) / 2.0;
                 let walls_mid = (arch_v - height_m / 2.0) / 2.0;
                 let walls = box_2d(u, v - walls_mid, r, walls_half_h);
-                let arch = (u * u + (v - arch_v) * (v - arch_v)).sqrt() - r;
+                // Only the upper half of the circle: below the springline the walls rule, so a
+                // section lower than it is wide keeps a flat floor.
+                let arch = ((u * u + (v - arch_v) * (v - arch_v)).sqrt() - r).max(arch_v - v);
                 walls.min(arch)
             }
         }
@@ -547,6 +549,23 @@ mod tests {
         assert!(h.distance_2d(0.0, -2.0).abs() < 1e-12, "floor");
         assert!(h.distance_2d(2.0, -1.0).abs() < 1e-12, "wall");
         assert!(h.distance_2d(1.9, 1.9) > 0.0, "arch corner is rock");
+        // Lower than wide: the floor stays flat at -h/2 (the arch circle dips below it).
+        let low = CrossSection::Horseshoe {
+            width_m: 4.8,
+            height_m: 4.2,
+        };
+        assert!(
+            low.distance_2d(0.0, -2.1).abs() < 1e-12,
+            "floor of a low horseshoe"
+        );
+        assert!(
+            low.distance_2d(0.0, -2.3) > 0.0,
+            "no trough below the floor"
+        );
+        assert!(
+            low.distance_2d(0.0, 2.1).abs() < 1e-12,
+            "crown of a low horseshoe"
+        );
     }
 
     #[test]

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use glam::{IVec3, UVec3, Vec3};
 use rayon::prelude::*;
 
-use crate::world::{RayCaster, World};
+use crate::world::World;
 
 /// A dense bit grid of voxels over an axis-aligned box.
 #[derive(Debug)]
@@ -87,29 +87,21 @@ impl Coverage {
             .into_par_iter()
             .map(|y| {
                 let mut n = 0u64;
-                let mut crossings = Vec::new();
                 for x in 0..dims.x {
                     let cx = origin.x + (x as f32 + 0.5) * h;
                     let cy = origin.y + (y as f32 + 0.5) * h;
                     // A column that grazes an edge or vertex gives an odd count; nudge it by
                     // a fraction of a voxel and retry, and leave it out if that fails too.
-                    let mut even = false;
-                    for nudge in [0.0, 0.013 * h, -0.029 * h] {
-                        crossings.clear();
-                        let mut z = bottom;
-                        let at = Vec3::new(cx + nudge, cy + 0.7 * nudge, z);
-                        while let Some(t) = world.cast(Vec3::new(at.x, at.y, z), Vec3::Z, top - z) {
-                            crossings.push(z + t);
-                            z += t + 1e-4;
-                        }
-                        if crossings.len() % 2 == 0 {
-                            even = true;
-                            break;
-                        }
-                    }
-                    if !even {
+                    let even = [0.0, 0.013 * h, -0.029 * h].into_iter().find_map(|nudge| {
+                        let at = Vec3::new(cx + nudge, cy + 0.7 * nudge, bottom);
+                        world
+                            .crossings(at, Vec3::Z, top - bottom)
+                            .filter(|c| c.len() % 2 == 0)
+                    });
+                    let Some(crossings) = even else {
                         continue;
-                    }
+                    };
+                    let crossings: Vec<f32> = crossings.into_iter().map(|t| bottom + t).collect();
                     for pair in crossings.chunks_exact(2) {
                         let z0 = ((pair[0] - origin.z) / h - 0.5).ceil().max(0.0) as u32;
                         let z1 = ((pair[1] - origin.z) / h - 0.5).floor();

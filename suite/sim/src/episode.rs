@@ -178,6 +178,7 @@ pub fn run_episode(
     )?;
     let budget_s = config.budget_s.unwrap_or(setup.budget_s);
     let dt = config.physics_step_s;
+    let steps_per_second = (1.0 / dt).round().max(1.0) as u64;
     let steps_per_mpc = ((1.0 / config.mpc_rate_hz) / dt).round().max(1.0) as u64;
 
     planner.reset();
@@ -203,13 +204,14 @@ pub fn run_episode(
     let (termination, detail) = 'episode: loop {
         // Plan when there is no path to follow.
         if path_deadline_s.is_none() {
+            let velocity_m_s = quad.state().velocity_m_s;
             quad.hover();
             let pose = quad.pose();
             let scan_refs: Vec<Arc<Scan>> = sensors.scans.iter().cloned().collect();
             let obs = Observation {
                 time_s: mission_s,
                 pose,
-                velocity_m_s: quad.state().velocity_m_s,
+                velocity_m_s,
                 scans: &scan_refs,
             };
             let t = Instant::now();
@@ -266,23 +268,35 @@ pub fn run_episode(
                 );
                 break 'episode (Termination::PlannerError, e.to_string());
             }
-            paths_planned += 1;
-            tracker.set_path(&plan.path, quad.state());
-            path_started_flight_s = flight_s;
-            let nominal = plan.length_m() / config.mpc.cruise_speed_m_s;
-            path_deadline_s = Some(flight_s + nominal * config.path_timeout_factor + 5.0);
-            command = None;
+            if plan
+                .path
+                .iter()
+                .any(|w| !(w.position_m.is_finite() && w.yaw_rad.is_finite()))
+            {
+                let e = PlanError::Internal("the planner returned a non-finite waypoint".into());
+                break 'episode (Termination::PlannerError, e.to_string());
+            }
+            // The compute charge may already have used the budget: the path is not flown.
             if mission_s >= budget_s {
                 break 'episode (
                     Termination::Budget,
                     format!("mission budget of {budget_s} s used"),
                 );
             }
+            paths_planned += 1;
+            tracker.set_path(&plan.path, quad.state());
+            path_started_flight_s = flight_s;
+            let nominal = plan.length_m() / config.mpc.cruise_speed_m_s;
+            path_deadline_s = Some(flight_s + nominal * config.path_timeout_factor + 5.0);
+            command = None;
         }
 
         // One physics step.
         if step.is_multiple_of(steps_per_mpc) || command.is_none() {
-            command = Some(tracker.command(quad.state(), flight_s - path_started_flight_s)?);
+            match tracker.command(quad.state(), flight_s - path_started_flight_s) {
+                Ok(c) => command = Some(c),
+                Err(e) => break 'episode (Termination::TrackerError, e.to_string()),
+            }
         }
         let before = quad.state().position_m;
         if let Some(cmd) = &command {
@@ -295,7 +309,7 @@ pub fn run_episode(
         distance_m += (pose.position_m - before).length();
         hash_pose(&mut hasher, &pose);
         recorder.pose(mission_s, &pose)?;
-        if step.is_multiple_of(100) {
+        if step.is_multiple_of(steps_per_second) {
             trajectory.push((mission_s, pose));
         }
         if world.robot_box_touches_wall(&pose, &config.robot) {

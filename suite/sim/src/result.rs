@@ -23,8 +23,10 @@ pub enum Termination {
     Stall,
     /// The robot box touched a wall.
     Collision,
-    /// The planner returned an error.
+    /// The planner returned an error (or an unusable path).
     PlannerError,
+    /// The path tracker (MPC) failed.
+    TrackerError,
 }
 
 /// Summary statistics of a set of durations [s].

@@ -154,17 +154,32 @@ impl World {
         votes >= 2
     }
 
-    fn odd_crossings(&self, mut origin: Vec3, dir: Vec3) -> bool {
-        let mut crossings = 0u32;
+    fn odd_crossings(&self, origin: Vec3, dir: Vec3) -> bool {
         let far = (self.hi - self.lo).length() + 1.0;
-        while let Some(t) = self.cast(origin, dir, far) {
-            crossings += 1;
-            origin += dir * (t + 1e-4);
-            if crossings > 10_000 {
+        self.crossings(origin, dir, far)
+            .is_some_and(|c| c.len() % 2 == 1)
+    }
+
+    /// Distances [m] of every surface crossing along the unit ray `origin + t * dir`,
+    /// `t < max_m`, in order. `None` if the walk cannot make progress (float precision far
+    /// from the origin) or crosses absurdly often.
+    pub fn crossings(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<Vec<f32>> {
+        let mut out = Vec::new();
+        let mut t0 = 0.0f32;
+        // Step past each hit by more than the float spacing at this distance from the origin.
+        let eps = 1e-4f32.max(origin.abs().max_element() * 4.0 * f32::EPSILON);
+        while let Some(t) = self.cast(origin + dir * t0, dir, max_m - t0) {
+            let next = t0 + t + eps;
+            if !(next > t0) || out.len() > 10_000 {
+                return None;
+            }
+            out.push(t0 + t);
+            t0 = next;
+            if t0 >= max_m {
                 break;
             }
         }
-        crossings % 2 == 1
+        Some(out)
     }
 
     /// Does the yawed robot box at `pose` touch the surface? (The episode's collision test:
