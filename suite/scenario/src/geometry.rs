@@ -39,10 +39,10 @@ impl CrossSection {
                 let walls_half_h = (arch_v + height_m / 2.0) / 2.0;
                 let walls_mid = (arch_v - height_m / 2.0) / 2.0;
                 let walls = box_2d(u, v - walls_mid, r, walls_half_h);
-                // Only the upper half of the circle: below the springline the walls rule, so a
-                // section lower than it is wide keeps a flat floor.
-                let arch = ((u * u + (v - arch_v) * (v - arch_v)).sqrt() - r).max(arch_v - v);
-                walls.min(arch)
+                let arch = (u * u + (v - arch_v) * (v - arch_v)).sqrt() - r;
+                // The arch's full circle keeps the union's interior distances exact at the
+                // springline; cutting at the floor keeps a low section's floor flat.
+                walls.min(arch).max(-(v + height_m / 2.0))
             }
         }
     }
