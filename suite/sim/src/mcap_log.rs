@@ -269,25 +269,12 @@ impl Recorder for McapRecorder {
             return Ok(());
         }
         let stride = usize::try_from(self.options.point_stride.max(1)).unwrap_or(usize::MAX);
-        let mut bytes = Vec::with_capacity(scan.points_body.len().div_ceil(stride) * 12);
-        for p in scan.points_body.iter().step_by(stride) {
-            bytes.extend_from_slice(&p.x.to_le_bytes());
-            bytes.extend_from_slice(&p.y.to_le_bytes());
-            bytes.extend_from_slice(&p.z.to_le_bytes());
-        }
         let time_ns = nanos(scan.stamp_s);
-        let message = PointCloud {
-            timestamp: Time::from_nanos(time_ns),
-            frame_id: WORLD_FRAME,
-            pose: FgPose::from(&scan.pose),
-            point_stride: 12,
-            fields: [
-                PackedElementField::float32("x", 0),
-                PackedElementField::float32("y", 4),
-                PackedElementField::float32("z", 8),
-            ],
-            data: base64_encode(&bytes),
-        };
+        let message = PointCloud::xyz(
+            time_ns,
+            FgPose::from(&scan.pose),
+            scan.points_body.iter().step_by(stride),
+        );
         self.write(self.channels.points, time_ns, &message)
     }
 
@@ -343,24 +330,7 @@ impl Recorder for McapRecorder {
             }
         };
         let time_ns = nanos(time_s);
-        let mut bytes = Vec::with_capacity(view.occupied_voxels.len() * 12);
-        for p in &view.occupied_voxels {
-            for v in [p.x, p.y, p.z] {
-                bytes.extend_from_slice(&v.to_le_bytes());
-            }
-        }
-        let cloud = PointCloud {
-            timestamp: Time::from_nanos(time_ns),
-            frame_id: WORLD_FRAME,
-            pose: identity_pose(),
-            point_stride: 12,
-            fields: [
-                PackedElementField::float32("x", 0),
-                PackedElementField::float32("y", 4),
-                PackedElementField::float32("z", 8),
-            ],
-            data: base64_encode(&bytes),
-        };
+        let cloud = PointCloud::xyz(time_ns, identity_pose(), view.occupied_voxels.iter());
         self.write(map, time_ns, &cloud)?;
         let mut entity = SceneEntity::new(Time::from_nanos(time_ns), "graph");
         entity.metadata = vec![
@@ -585,6 +555,30 @@ struct PointCloud {
     point_stride: u32,
     fields: [PackedElementField; 3],
     data: String,
+}
+
+impl PointCloud {
+    /// A cloud of packed little-endian f32 x, y, z points in `pose`'s frame.
+    fn xyz<'a>(time_ns: u64, pose: FgPose, points: impl Iterator<Item = &'a glam::Vec3>) -> Self {
+        let mut bytes = Vec::new();
+        for p in points {
+            for v in [p.x, p.y, p.z] {
+                bytes.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        PointCloud {
+            timestamp: Time::from_nanos(time_ns),
+            frame_id: WORLD_FRAME,
+            pose,
+            point_stride: 12,
+            fields: [
+                PackedElementField::float32("x", 0),
+                PackedElementField::float32("y", 4),
+                PackedElementField::float32("z", 8),
+            ],
+            data: base64_encode(&bytes),
+        }
+    }
 }
 
 #[derive(Debug, Serialize)]
