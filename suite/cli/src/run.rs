@@ -32,6 +32,10 @@ pub struct RunArgs {
     /// Planner to fly.
     #[arg(long, value_enum, default_value = "gap")]
     pub planner: PlannerKind,
+    /// Planner parameters as YAML (any subset of the planner's config fields; the rest keep
+    /// their paper / gbplanner1 defaults).
+    #[arg(long)]
+    pub planner_config: Option<PathBuf>,
     /// Episode seed (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -85,7 +89,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     }
     let (mut planner, planner_config): (Box<dyn Planner>, serde_json::Value) = match args.planner {
         PlannerKind::Gap => {
-            let cfg = gap::GapConfig::default();
+            let cfg: gap::GapConfig = planner_config(args.planner_config.as_deref())?;
             let json = serde_json::to_value(&cfg)?;
             (
                 Box::new(gap::Gap::new(cfg).map_err(|e| BadInput(e.to_string()))?),
@@ -93,7 +97,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             )
         }
         PlannerKind::Gb => {
-            let cfg = gbplanner::GbConfig::default();
+            let cfg: gbplanner::GbConfig = planner_config(args.planner_config.as_deref())?;
             let json = serde_json::to_value(&cfg)?;
             let planner =
                 gbplanner::GbPlanner::new(cfg, seed).map_err(|e| BadInput(e.to_string()))?;
@@ -176,6 +180,22 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     write_results(&out, &result, args)?;
     println!("{}", summary_line(&result, &out));
     Ok(())
+}
+
+/// Reads a planner configuration file (YAML), or the defaults without one.
+fn planner_config<T: Default + serde::de::DeserializeOwned>(
+    file: Option<&Path>,
+) -> anyhow::Result<T> {
+    let Some(file) = file else {
+        return Ok(T::default());
+    };
+    let text = std::fs::read_to_string(file).map_err(|e| {
+        BadInput(format!(
+            "cannot read the planner config {}: {e}",
+            file.display()
+        ))
+    })?;
+    serde_saphyr::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", file.display())).into())
 }
 
 /// The one-line summary printed after a run.

@@ -272,6 +272,43 @@ fn bad_input_exits_with_status_2_and_a_location() {
         &["run", "--scenario", good.to_str().unwrap(), "--budget-s=-1"],
         &["budget"],
     );
+    let bad_cfg = scenario_file(d, "gb.yaml", "bogus_field: 1\n");
+    let g = good.to_str().unwrap();
+    fails_with_2(
+        &[
+            "run",
+            "--scenario",
+            g,
+            "--planner",
+            "gb",
+            "--planner-config",
+            bad_cfg.to_str().unwrap(),
+        ],
+        &["gb.yaml", "bogus_field"],
+    );
+    let neg_cfg = scenario_file(d, "neg.gb.yaml", "gain_range_m: -1.0\n");
+    fails_with_2(
+        &[
+            "run",
+            "--scenario",
+            g,
+            "--planner",
+            "gb",
+            "--planner-config",
+            neg_cfg.to_str().unwrap(),
+        ],
+        &["gain_range_m"],
+    );
+    fails_with_2(
+        &[
+            "run",
+            "--scenario",
+            g,
+            "--planner-config",
+            d.join("none.yaml").to_str().unwrap(),
+        ],
+        &["none.yaml"],
+    );
 }
 
 #[test]
