@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use sim::{ComputeCharge, EpisodeConfig, EpisodeSetup, Observation, Planner, Pose, Recorder, Scan};
+use sim::{ComputeCharge, EpisodeConfig, EpisodeSetup, Observation, Planner, Recorder, Scan};
 
 /// Mission time flown before the snapshot [s].
 const SNAPSHOT_MISSION_S: f64 = 300.0;
@@ -34,26 +34,7 @@ fn gb_mine(c: &mut Criterion) {
         compute_charge: ComputeCharge::None,
         ..EpisodeConfig::default()
     };
-    let setup = EpisodeSetup {
-        world: &world,
-        scenario: sim::result::ScenarioInfo {
-            name: scenario.name.clone(),
-            file: file.display().to_string(),
-            file_hash: String::new(),
-            mission_budget_s: scenario.mission_budget_s,
-            interior_volume_m3: 0.0,
-            mesh_triangles: world.triangle_count(),
-        },
-        start: Pose::new(
-            glam::DVec3::from(scenario.start.position_m),
-            scenario.start.yaw_rad,
-        ),
-        budget_s: scenario.mission_budget_s,
-        seed: scenario.seed,
-        provenance: sim::Provenance::default(),
-        planner_config: serde_json::Value::Null,
-        model_hash: None,
-    };
+    let setup = EpisodeSetup::new(&world, &scenario, scenario.seed);
     let mut scans = LastScans::default();
     let result = sim::run_episode(setup, &config, &mut planner, &mut scans, |_| {}).unwrap();
     let pose = scans.0[0].pose;

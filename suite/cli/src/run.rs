@@ -9,7 +9,6 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use sim::{
     ComputeCharge, EpisodeConfig, EpisodeResult, EpisodeSetup, McapOptions, McapRecorder, Planner,
-    Pose,
 };
 
 use crate::BadInput;
@@ -119,27 +118,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             planner.name()
         ))
     });
-    let file_bytes = std::fs::read(&args.scenario)
-        .with_context(|| format!("reading {}", args.scenario.display()))?;
     let setup = EpisodeSetup {
-        world: &world,
-        scenario: sim::result::ScenarioInfo {
-            name: scenario.name.clone(),
-            file: args.scenario.display().to_string(),
-            file_hash: blake3::hash(&file_bytes).to_hex().to_string(),
-            mission_budget_s: scenario.mission_budget_s,
-            interior_volume_m3: 0.0,
-            mesh_triangles: world.triangle_count(),
-        },
-        start: Pose::new(
-            glam::DVec3::from(scenario.start.position_m),
-            scenario.start.yaw_rad,
-        ),
-        budget_s: scenario.mission_budget_s,
-        seed,
         provenance,
         planner_config,
-        model_hash: None,
+        ..EpisodeSetup::new(&world, &scenario, seed)
     };
     let budget = args.budget_s.unwrap_or(scenario.mission_budget_s);
     let bar = if args.quiet {

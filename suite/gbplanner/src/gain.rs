@@ -10,16 +10,8 @@ use glam::Vec3;
 
 use crate::config::GbConfig;
 
-/// What one ray saw.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct RayTally {
-    /// Unknown voxels crossed.
-    pub unknown: u32,
-    /// Free voxels crossed.
-    pub free: u32,
-    /// The ray ended on an occupied voxel.
-    pub hit_occupied: bool,
-}
+/// What one ray saw: voxmap's own tally.
+pub use voxmap::RayCounts as RayTally;
 
 /// Anything that can walk a gain ray (the dense snapshot, the sparse map, test fakes).
 pub trait RayCounter {
@@ -42,12 +34,7 @@ impl RayCounter for voxmap::DenseGrid {
         max_m: f32,
         bounds: Option<(Vec3, Vec3)>,
     ) -> RayTally {
-        let c = self.ray_counts(origin, dir, max_m, bounds);
-        RayTally {
-            unknown: c.unknown,
-            free: c.free,
-            hit_occupied: c.hit_occupied,
-        }
+        self.ray_counts(origin, dir, max_m, bounds)
     }
 }
 
@@ -59,12 +46,7 @@ impl RayCounter for voxmap::VoxelMap {
         max_m: f32,
         bounds: Option<(Vec3, Vec3)>,
     ) -> RayTally {
-        let c = self.ray_counts(origin, dir, max_m, bounds);
-        RayTally {
-            unknown: c.unknown,
-            free: c.free,
-            hit_occupied: c.hit_occupied,
-        }
+        self.ray_counts(origin, dir, max_m, bounds)
     }
 }
 

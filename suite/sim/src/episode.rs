@@ -143,6 +143,37 @@ pub struct EpisodeSetup<'a> {
     pub model_hash: Option<String>,
 }
 
+impl<'a> EpisodeSetup<'a> {
+    /// The setup of an episode in `scenario`'s world with `seed`: scenario facts (file and its
+    /// blake3, budget, mesh size), its start pose and budget; provenance, planner config and
+    /// model hash empty, for the caller to fill.
+    pub fn new(world: &'a World, scenario: &scenario::Scenario, seed: u64) -> Self {
+        let file_hash = std::fs::read(&scenario.path)
+            .map(|bytes| blake3::hash(&bytes).to_hex().to_string())
+            .unwrap_or_default();
+        EpisodeSetup {
+            world,
+            scenario: ScenarioInfo {
+                name: scenario.name.clone(),
+                file: scenario.path.display().to_string(),
+                file_hash,
+                mission_budget_s: scenario.mission_budget_s,
+                interior_volume_m3: 0.0,
+                mesh_triangles: world.triangle_count(),
+            },
+            start: Pose::new(
+                DVec3::from(scenario.start.position_m),
+                scenario.start.yaw_rad,
+            ),
+            budget_s: scenario.mission_budget_s,
+            seed,
+            provenance: Provenance::default(),
+            planner_config: serde_json::Value::Null,
+            model_hash: None,
+        }
+    }
+}
+
 /// Runs one episode to its end.
 pub fn run_episode(
     setup: EpisodeSetup<'_>,
