@@ -11,8 +11,26 @@ pub struct GbConfig {
     /// Half extents of the local sampling box around the robot, x y z [m]
     /// (`BoundedSpaceParams/Local` min/max: +-15, +-15, +-1).
     pub local_half_extents_m: [f32; 3],
+    /// Steepest incline the local box follows [deg] (our addition; 0 gives gbplanner1's
+    /// plain box). gbplanner1 samples z uniformly in `robot z + [-1, 1]` m
+    /// (`RandomSampler::generate` with `sample_mode: kLocal`); its mine config is made for
+    /// level drifts (its global bound even caps z at 0..4 m). Up a ramp that slab leaves the
+    /// ramp's axis after 1 m / tan(slope) of planar travel (5.7 m at 10 deg); farther up only
+    /// the slab's top still fits between ramp floor and ceiling, so the graph's far vertices
+    /// hang low over the ramp floor, the level 0 / -5 deg gain rays hit that floor within a
+    /// few metres, the ramp never carries gain, no frontier is recorded at its foot and the
+    /// planner reports done below it (mine world: 0.85 coverage, upper level never visited).
+    /// We shear the slab into a wedge: at planar distance d from the robot a sample's z lies
+    /// within `+-(local_half_extents_m.z + d tan(local_slope_deg))` of the robot's z. At the
+    /// robot the box is gbplanner1's; in a level drift floor and ceiling cut the extra height
+    /// off (samples must be free), so there it adds at most the headroom the +-1 m slab left
+    /// unused; where the tunnel climbs or falls it lets the graph follow. 12 deg covers the mine world's 10 deg incline with a margin for the robot
+    /// flying off the ramp's axis; steeper ramps need a larger value.
+    pub local_slope_deg: f32,
     /// Extension of the local box within which gain voxels count, x y z [m]
-    /// (`Local/min_extension`, `max_extension`: 20, 20, 3).
+    /// (`Local/min_extension`, `max_extension`: 20, 20, 3). It extends the sampling region
+    /// ([`GbConfig::sampling_half_extents_m`]: the local box with its z grown by the
+    /// `local_slope_deg` wedge), so vertices up a ramp count the voxels around them.
     pub gain_bound_extension_m: [f32; 3],
     /// Most vertices in the local graph, root included (`num_vertices_max`: 500).
     pub max_vertices: usize,
@@ -103,6 +121,7 @@ impl Default for GbConfig {
     fn default() -> Self {
         GbConfig {
             local_half_extents_m: [15.0, 15.0, 1.0],
+            local_slope_deg: 12.0,
             gain_bound_extension_m: [20.0, 20.0, 3.0],
             max_vertices: 500,
             max_edges: 3000,
@@ -183,6 +202,19 @@ impl GbConfig {
             .collect()
     }
 
+    /// Half extents of the region the local graph samples in, x y z [m]: the local box, its
+    /// z grown by the wedge of `local_slope_deg` out to the box's planar corners.
+    pub fn sampling_half_extents_m(&self) -> [f32; 3] {
+        let [hx, hy, hz] = self.local_half_extents_m;
+        [hx, hy, hz + self.slope_rise_per_m() * hx.hypot(hy)]
+    }
+
+    /// tan(`local_slope_deg`): how much the allowed z offset grows per metre of planar
+    /// distance from the robot.
+    pub fn slope_rise_per_m(&self) -> f32 {
+        self.local_slope_deg.to_radians().tan()
+    }
+
     /// Total number of gain rays.
     pub fn gain_rays(&self) -> usize {
         self.gain_azimuth_rays * self.gain_elevations_deg.len()
@@ -192,6 +224,9 @@ impl GbConfig {
     pub fn validate(&self) -> Result<(), GbConfigError> {
         if !all_positive(&self.local_half_extents_m) {
             return Err(invalid("local_half_extents_m", "must be > 0 on every axis"));
+        }
+        if !(self.local_slope_deg >= 0.0 && self.local_slope_deg <= 45.0) {
+            return Err(invalid("local_slope_deg", "must be in [0, 45] degrees"));
         }
         if !self
             .gain_bound_extension_m

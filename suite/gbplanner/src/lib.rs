@@ -10,7 +10,9 @@
 //!    free in the map first (gbplanner's `augmentFreeBox`: a level LiDAR cannot see right above
 //!    and below itself);
 //! 2. build the RRG from the robot position ([`rrg`]); if no vertex can be added, retry with
-//!    the relaxed robot boxes;
+//!    the relaxed robot boxes. The sampling box is gbplanner1's local box around the robot,
+//!    its z half extent grown with planar distance by `local_slope_deg` (our addition, so
+//!    the graph can follow a ramp; see [`GbConfig::local_slope_deg`]);
 //! 3. compute every vertex's volumetric gain with the ray model ([`gain`]), in parallel;
 //! 4. Dijkstra from the root and score every leaf path ([`scoring`]); pick the best. If it is
 //!    "backward" (>= 120 deg off the exploring direction) rebuild with fresh samples
@@ -343,9 +345,10 @@ impl GbPlanner {
         }
     }
 
-    /// The region whose voxels count for gain: local box + extension around `root`.
+    /// The region whose voxels count for gain: sampling region (local box, z grown by the
+    /// slope wedge) + extension around `root`.
     fn gain_bound(&self, root: Vec3) -> (Vec3, Vec3) {
-        let e = Vec3::from_array(self.config.local_half_extents_m)
+        let e = Vec3::from_array(self.config.sampling_half_extents_m())
             + Vec3::from_array(self.config.gain_bound_extension_m);
         (root - e, root + e)
     }
@@ -497,7 +500,7 @@ impl Planner for GbPlanner {
         let t0 = Instant::now();
         self.clear_robot_box(root, first_half);
         let margin = max_half + Vec3::splat(2.0 * c.map.voxel_m);
-        let local = Vec3::from_array(c.local_half_extents_m);
+        let local = Vec3::from_array(c.sampling_half_extents_m());
         let space = self.map.dense(root - local - margin, root + local + margin);
         t.snapshot_s += t0.elapsed().as_secs_f64();
 

@@ -9,6 +9,10 @@
 //! the vertex, edge or loop limit, or at the loop cutoff if nothing was ever added.
 //! (gbplanner's neighbour query also returns the nearest vertex and may add it twice; we skip
 //! it, so the edge limit counts distinct edges.)
+//!
+//! Samples are drawn x, y uniform in the local box, then z uniform in the wedge admitted at
+//! that planar distance d from the root: `root.z +- (half.z + d tan(local_slope_deg))`
+//! (gbplanner1's uniform box is the case `local_slope_deg = 0`; see the config field).
 
 use std::cell::Cell;
 use std::time::{Duration, Instant};
@@ -76,6 +80,7 @@ pub fn build_rrg<F: FreeSpace>(
         time: Cell::new(Duration::ZERO),
     };
     let half = Vec3::from_array(c.local_half_extents_m);
+    let rise = c.slope_rise_per_m();
     let (lo, hi) = (root - half, root + half);
     let mut graph = Graph::new();
     let mut index = PointIndex::new(c.neighbour_radius_m.max(c.edge_length_max_m / 2.0));
@@ -92,11 +97,10 @@ pub fn build_rrg<F: FreeSpace>(
         }
         let mut sample = None;
         for _ in 0..c.sample_attempts_per_loop {
-            let s = Vec3::new(
-                rng.random_range(lo.x..=hi.x),
-                rng.random_range(lo.y..=hi.y),
-                rng.random_range(lo.z..=hi.z),
-            );
+            let x = rng.random_range(lo.x..=hi.x);
+            let y = rng.random_range(lo.y..=hi.y);
+            let hz = half.z + rise * (x - root.x).hypot(y - root.y);
+            let s = Vec3::new(x, y, rng.random_range(root.z - hz..=root.z + hz));
             if space.box_free(s, box_half_m) {
                 sample = Some(s);
                 break;

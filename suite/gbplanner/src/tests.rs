@@ -42,6 +42,13 @@ fn bad_configurations_are_rejected_at_construction() {
         ),
         (
             GbConfig {
+                local_slope_deg: -5.0,
+                ..GbConfig::default()
+            },
+            "local_slope_deg",
+        ),
+        (
+            GbConfig {
                 gain_azimuth_rays: 0,
                 ..GbConfig::default()
             },
@@ -364,4 +371,113 @@ fn gain_fraction_must_not_exceed_the_frontier_fraction() {
     };
     let err = GbPlanner::new(c, 0).unwrap_err().to_string();
     assert!(err.contains("gain_unknown_fraction"), "{err}");
+}
+
+/// A level drift along +x with a ramp branching off at x = 20, 60 deg to its left, rising
+/// 5 m over 28 m (10 deg), and at the ramp's head an upper drift turning 90 deg further left:
+/// the ramp is only seen from near its foot and the upper drift only from the ramp's head,
+/// as in the mine world (junction j4, incline, u1).
+fn ramp_world() -> (TubeWorld, Vec3, Vec3) {
+    let foot = Vec3::new(20.0, 0.0, 0.0);
+    let a = 60f32.to_radians();
+    let head = foot + Vec3::new(28.0 * a.cos(), 28.0 * a.sin(), 5.0);
+    let b = 150f32.to_radians();
+    let drift = Vec3::new(b.cos(), b.sin(), 0.0);
+    let world = TubeWorld {
+        segments: vec![
+            (Vec3::ZERO, Vec3::new(32.0, 0.0, 0.0)),
+            (foot, head),
+            (head, head + drift * 20.0),
+        ],
+        radius_m: 2.2,
+    };
+    (world, head, drift)
+}
+
+/// Flies the ramp world's mission from the level drift's dead end; returns how far along
+/// the upper drift (from the ramp's head) the robot got, and whether the planner reported
+/// done.
+fn ramp_mission(config: GbConfig, seed: u64) -> (f64, bool) {
+    let (world, head, drift) = ramp_world();
+    let mut pose = sim::Pose::new(DVec3::new(3.0, 0.0, 0.0), 0.0);
+    let mut p = GbPlanner::new(config, seed).unwrap();
+    let mut scans = start(&mut p, &world, pose);
+    let mut along: f64 = 0.0;
+    for _ in 0..80 {
+        let plan = p.plan(&obs(pose, &scans)).unwrap();
+        if std::env::var("RAMP_DEBUG").is_ok() {
+            let t = p.last_timing();
+            eprintln!(
+                "{:?} from {:.1?} max_unk {} best_unk {} frontiers {} verts {}",
+                p.last_kind(),
+                pose.position_m.to_array(),
+                t.max_vertex_unknown,
+                t.best_path_unknown,
+                t.global_frontiers,
+                t.graph_vertices
+            );
+        }
+        if plan.done {
+            return (along, true);
+        }
+        pose = fly(&mut p, &world, &plan, 600);
+        assert!(
+            world.sdf(pose.position_m.as_vec3()) < -0.5,
+            "left the tunnel at {pose:?}"
+        );
+        let q = pose.position_m.as_vec3();
+        if q.z > 3.5 {
+            along = along.max(f64::from((q - head).dot(drift)));
+        }
+        scans = vec![Arc::new(world.sweep(pose, 600, 0.0))];
+    }
+    (along, false)
+}
+
+#[test]
+fn a_ramp_is_climbed_to_the_hidden_drift_at_its_head() {
+    // With gbplanner1's level +-1 m box the graph cannot follow the ramp far enough for its
+    // +-5 deg gain rays to see past the ramp floor: the planner reports done below.
+    let level = GbConfig {
+        local_slope_deg: 0.0,
+        ..GbConfig::default()
+    };
+    // (This reproduces the mine world's 0.85 coverage before `local_slope_deg`.)
+    let (along, done) = ramp_mission(level, 5);
+    assert!(
+        along < 1.0 && done,
+        "level box: {along:.1} m into the upper drift, done = {done}"
+    );
+    // The default wedge follows the ramp; the drift at its head is found and flown into
+    // (from 5 m in, the LiDAR sees its dead end), then the mission finishes.
+    let (along, done) = ramp_mission(GbConfig::default(), 5);
+    assert!(along > 5.0, "only {along:.1} m into the upper drift");
+    assert!(done, "the mission did not finish");
+}
+
+#[test]
+fn samples_stay_inside_the_slope_wedge() {
+    let (world, _, _) = ramp_world();
+    let c = GbConfig::default();
+    let mut p = GbPlanner::new(c.clone(), 2).unwrap();
+    // On the ramp, 2 m above its foot.
+    let a = 60f64.to_radians();
+    let pose = sim::Pose::new(DVec3::new(20.0 + 11.2 * a.cos(), 11.2 * a.sin(), 2.0), a);
+    let scans = start(&mut p, &world, pose);
+    let _ = p.plan(&obs(pose, &scans)).unwrap();
+    let g = p.last_graph.as_ref().unwrap();
+    let root = pose.position_m.as_vec3();
+    let rise = c.slope_rise_per_m();
+    let mut above_level_box = 0;
+    for q in g.positions() {
+        let d = (q - root).truncate().length();
+        let dz = (q.z - root.z).abs();
+        assert!(
+            dz <= c.local_half_extents_m[2] + rise * d + 1e-4,
+            "{q} outside the wedge"
+        );
+        above_level_box += usize::from(q.z - root.z > c.local_half_extents_m[2]);
+    }
+    // Up the ramp the graph leaves the level +-1 m slab.
+    assert!(above_level_box > 0, "no vertex above the level box");
 }
