@@ -405,18 +405,6 @@ fn ramp_mission(config: GbConfig, seed: u64) -> (f64, bool) {
     let mut along: f64 = 0.0;
     for _ in 0..80 {
         let plan = p.plan(&obs(pose, &scans)).unwrap();
-        if std::env::var("RAMP_DEBUG").is_ok() {
-            let t = p.last_timing();
-            eprintln!(
-                "{:?} from {:.1?} max_unk {} best_unk {} frontiers {} verts {}",
-                p.last_kind(),
-                pose.position_m.to_array(),
-                t.max_vertex_unknown,
-                t.best_path_unknown,
-                t.global_frontiers,
-                t.graph_vertices
-            );
-        }
         if plan.done {
             return (along, true);
         }
