@@ -1,6 +1,8 @@
-//! The `tunnelbench` command line: validate scenarios, render them, run episodes.
+//! The `tunnelbench` command line: validate scenarios, render them, run episodes, make and
+//! inspect policy files.
 //! Exit status: 0 success, 1 failure while running, 2 bad input (scenario, config, flags).
 
+mod model;
 mod render;
 mod run;
 
@@ -35,6 +37,9 @@ enum Command {
     },
     /// Fly one episode and write `episode.json` (and optionally an MCAP log).
     Run(run::RunArgs),
+    /// Policy network files: write a random one, describe one.
+    #[command(subcommand)]
+    Model(model::ModelCommand),
 }
 
 /// An error that is the user's input, not the program's failure (exit status 2).
@@ -65,6 +70,7 @@ fn main() -> ExitCode {
         Command::Validate { files } => validate(&files),
         Command::Render { file, out } => render::render(&file, &out),
         Command::Run(args) => run::run(&args),
+        Command::Model(cmd) => model::model(&cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -20,6 +20,8 @@ pub enum PlannerKind {
     Gap,
     /// The GBPlanner-style expert (local RRG on a voxel map, global repositioning).
     Gb,
+    /// The learned policy (an ONNX model, `--model`).
+    Lb,
 }
 
 /// Flags of `tunnelbench run`.
@@ -35,6 +37,13 @@ pub struct RunArgs {
     /// their paper / gbplanner1 defaults).
     #[arg(long)]
     pub planner_config: Option<PathBuf>,
+    /// Policy network (ONNX) for `--planner lb`.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Inference backend for `--planner lb`: `tract` (built in) or the path of a
+    /// libonnxruntime shared library (needs a build with `--features onnxruntime`).
+    #[arg(long, default_value = "tract")]
+    pub backend: String,
     /// Episode seed (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -86,6 +95,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     if args.budget_s.is_some_and(|b| !(b > 0.0)) {
         return Err(BadInput("--budget-s must be > 0".into()).into());
     }
+    if args.model.is_some() && args.planner != PlannerKind::Lb {
+        return Err(BadInput("--model is only used with --planner lb".into()).into());
+    }
+    let mut model_hash = None;
     let (mut planner, planner_config): (Box<dyn Planner>, serde_json::Value) = match args.planner {
         PlannerKind::Gap => {
             let cfg: gap::GapConfig = planner_config(args.planner_config.as_deref())?;
@@ -100,6 +113,23 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             let json = serde_json::to_value(&cfg)?;
             let planner =
                 gbplanner::GbPlanner::new(cfg, seed).map_err(|e| BadInput(e.to_string()))?;
+            (Box::new(planner), json)
+        }
+        PlannerKind::Lb => {
+            let model = args
+                .model
+                .as_deref()
+                .ok_or_else(|| BadInput("--planner lb needs --model FILE.onnx".into()))?;
+            let cfg: lbplanner::LbConfig = planner_config(args.planner_config.as_deref())?;
+            let json = serde_json::to_value(&cfg)?;
+            let bytes = std::fs::read(model).map_err(|e| {
+                BadInput(format!("{}: cannot read the model: {e}", model.display()))
+            })?;
+            model_hash = Some(blake3::hash(&bytes).to_hex().to_string());
+            let policy = lbplanner::OnnxPolicy::from_bytes(&bytes, model, backend(&args.backend))
+                .map_err(|e| BadInput(e.to_string()))?;
+            let planner = lbplanner::LbPlanner::with_policy(cfg, policy)
+                .map_err(|e| BadInput(e.to_string()))?;
             (Box::new(planner), json)
         }
     };
@@ -121,6 +151,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let setup = EpisodeSetup {
         provenance,
         planner_config,
+        model_hash,
         ..EpisodeSetup::new(&world, &scenario, seed)
     };
     let budget = args.budget_s.unwrap_or(scenario.mission_budget_s);
@@ -162,6 +193,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     write_results(&out, &result, args)?;
     println!("{}", summary_line(&result, &out));
     Ok(())
+}
+
+/// The inference backend a `--backend` flag names.
+pub fn backend(flag: &str) -> lbplanner::Backend {
+    match flag {
+        "tract" => lbplanner::Backend::Tract,
+        lib => lbplanner::Backend::OnnxRuntime(PathBuf::from(lib)),
+    }
 }
 
 /// Reads a planner configuration file (YAML), or the defaults without one.

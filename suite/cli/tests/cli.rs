@@ -335,3 +335,109 @@ fn every_shipped_world_validates_and_renders() {
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
 }
+
+#[test]
+fn model_init_info_and_an_lb_run_end_to_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let model = tmp.path().join("init.onnx");
+    let m = model.to_str().unwrap();
+    run_ok(&["model", "init", "--seed", "5", "-o", m]);
+    let info = run_ok(&["model", "info", m, "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    let weights = info["weights"].as_u64().unwrap();
+    assert!((120_000..=200_000).contains(&weights), "{weights}");
+    assert!(info["float_operations"].as_u64().unwrap() > 100_000);
+    assert_eq!(info["contract"], "ok");
+    assert_eq!(info["inputs"][0]["name"], "range_images");
+    assert_eq!(
+        info["inputs"][0]["shape"],
+        serde_json::json!([1, 3, 16, 90])
+    );
+    let text = run_ok(&["model", "info", m]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("weights") && text.contains("float operations"),
+        "{text}"
+    );
+
+    // Same seed, same bytes.
+    let again = tmp.path().join("again.onnx");
+    run_ok(&[
+        "model",
+        "init",
+        "--seed",
+        "5",
+        "-o",
+        again.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        std::fs::read(&model).unwrap(),
+        std::fs::read(&again).unwrap()
+    );
+
+    let t = t_world();
+    let mut hashes = Vec::new();
+    for k in 0..2 {
+        let out = tmp.path().join(format!("lb{k}"));
+        run_ok(&[
+            "run",
+            "--scenario",
+            t.to_str().unwrap(),
+            "--planner",
+            "lb",
+            "--model",
+            m,
+            "--budget-s",
+            "20",
+            "--compute-charge",
+            "none",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let e = episode(&out);
+        assert_eq!(e["planner"], "lb");
+        let iterations = e["iterations"].as_array().unwrap();
+        assert!(!iterations.is_empty());
+        assert_eq!(
+            e["model_hash"].as_str().unwrap(),
+            blake3::hash(&std::fs::read(&model).unwrap())
+                .to_hex()
+                .as_str()
+        );
+        hashes.push(e["trajectory_hash"].as_str().unwrap().to_string());
+    }
+    assert_eq!(hashes[0], hashes[1], "same model and seed, same trajectory");
+}
+
+#[test]
+fn bad_models_exit_with_2_and_say_what_is_wrong() {
+    let tmp = tempfile::tempdir().unwrap();
+    let junk = tmp.path().join("junk.onnx");
+    std::fs::write(&junk, b"not a protobuf at all").unwrap();
+    let j = junk.to_str().unwrap();
+    fails_with_2(&["model", "info", j], &["junk.onnx"]);
+    let t = t_world();
+    let t = t.to_str().unwrap();
+    fails_with_2(
+        &["run", "--scenario", t, "--planner", "lb", "--model", j],
+        &["junk.onnx", "not a usable ONNX model"],
+    );
+    fails_with_2(
+        &["run", "--scenario", t, "--planner", "lb"],
+        &["--planner lb needs --model"],
+    );
+    let missing = tmp.path().join("missing.onnx");
+    fails_with_2(
+        &[
+            "run",
+            "--scenario",
+            t,
+            "--planner",
+            "lb",
+            "--model",
+            missing.to_str().unwrap(),
+        ],
+        &["missing.onnx", "cannot read the model"],
+    );
+}

@@ -1,5 +1,6 @@
-//! The learned exploration policy (LBPlanner) without its network: range images from a window
-//! of scans, octant labels (with augmentation) from an expert's candidate paths, and the choice.
+//! The learned exploration policy (LBPlanner): range images from a window of scans, octant
+//! labels (with augmentation) from an expert's candidate paths, the ONNX policy run through
+//! `ort`, the choice, and the planner that flies them.
 //!
 //! # Conventions (one place for all of them)
 //!
@@ -38,6 +39,9 @@
 pub mod choice;
 mod fast_atan;
 pub mod labels;
+pub mod model_info;
+pub mod planner;
+pub mod policy;
 pub mod range_image;
 
 pub use choice::{Choice, ChoiceError, choose, is_forward, path_2m};
@@ -45,6 +49,9 @@ pub use labels::{
     Augmented, LabelConfig, LabelError, OCTANTS, Octant, OctantLabels, augment,
     candidate_direction, label, rotate_candidates,
 };
+pub use model_info::{ModelInfo, TensorInfo, model_info};
+pub use planner::{LbConfig, LbError, LbPlanner};
+pub use policy::{Backend, ModelError, OnnxPolicy, PolicyOutputs};
 pub use range_image::{
     ConfigError, Projector, RangeImage, RangeImageConfig, WINDOW_LEN, Window, column_of_azimuth,
     project, row_of_elevation,

@@ -1,0 +1,166 @@
+//! The LBPlanner as a [`sim::Planner`]: the last three scans → range images → the ONNX policy →
+//! the octant choice → a 2 m path. No map, no collision check, no memory beyond the last
+//! chosen direction (as in the paper).
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use sim::{Observation, Plan, PlanError, Planner, Scan, wrap_angle};
+
+use crate::choice::{choose, path_2m};
+use crate::policy::{Backend, COLS, INPUT_LEN, ModelError, OnnxPolicy, ROWS};
+use crate::range_image::{RangeImageConfig, WINDOW_LEN, Window};
+
+/// Policy parameters. The paper gives no threshold; ours is documented at the field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LbConfig {
+    /// Below this best forward score the policy turns to the best backward octant. 0.25 is the
+    /// midpoint between a non-viable octant's label (0) and the lowest viable label (0.5).
+    pub threshold: f32,
+    /// Length of each planned path [m] (the paper's 2 m).
+    pub path_length_m: f64,
+    /// Range-image geometry (must give the network's 16 × 90 × 3 input).
+    pub range_image: RangeImageConfig,
+}
+
+impl Default for LbConfig {
+    fn default() -> Self {
+        LbConfig {
+            threshold: 0.25,
+            path_length_m: 2.0,
+            range_image: RangeImageConfig::default(),
+        }
+    }
+}
+
+/// Why an `LbPlanner` could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum LbError {
+    /// Bad configuration.
+    #[error("lb planner config: {0}")]
+    Config(String),
+    /// The model file.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+}
+
+impl LbConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), LbError> {
+        if !(self.threshold.is_finite() && (0.0..=1.0).contains(&self.threshold)) {
+            return Err(LbError::Config(format!(
+                "threshold must be in [0, 1], found {}",
+                self.threshold
+            )));
+        }
+        if !(self.path_length_m > 0.0 && self.path_length_m.is_finite()) {
+            return Err(LbError::Config(format!(
+                "path_length_m must be finite and > 0, found {}",
+                self.path_length_m
+            )));
+        }
+        self.range_image
+            .validate()
+            .map_err(|e| LbError::Config(format!("range_image: {e}")))?;
+        let ri = &self.range_image;
+        if (ri.rows, ri.cols, ri.window) != (ROWS, COLS, WINDOW_LEN) {
+            return Err(LbError::Config(format!(
+                "range_image must be {ROWS} rows x {COLS} columns x {WINDOW_LEN} scans for the \
+                 network, found {} x {} x {}",
+                ri.rows, ri.cols, ri.window
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The learned policy flying on its own.
+#[derive(Debug)]
+pub struct LbPlanner {
+    config: LbConfig,
+    policy: OnnxPolicy,
+    window: Window,
+    /// Last chosen direction as a world azimuth [rad]; `None` before the first plan (then the
+    /// robot's heading counts as the last direction).
+    last_direction_world_rad: Option<f64>,
+    input: Vec<f32>,
+}
+
+impl LbPlanner {
+    /// Loads `model` on `backend` and checks `config`.
+    pub fn new(config: LbConfig, model: &Path, backend: Backend) -> Result<Self, LbError> {
+        config.validate()?;
+        let policy = OnnxPolicy::load(model, backend)?;
+        Self::with_policy(config, policy)
+    }
+
+    /// Wraps an already loaded policy.
+    pub fn with_policy(config: LbConfig, policy: OnnxPolicy) -> Result<Self, LbError> {
+        config.validate()?;
+        let window =
+            Window::new(config.range_image.clone()).map_err(|e| LbError::Config(e.to_string()))?;
+        Ok(LbPlanner {
+            config,
+            policy,
+            window,
+            last_direction_world_rad: None,
+            input: vec![0.0; INPUT_LEN],
+        })
+    }
+
+    /// The loaded policy.
+    pub fn policy(&self) -> &OnnxPolicy {
+        &self.policy
+    }
+}
+
+impl Planner for LbPlanner {
+    fn plan(&mut self, obs: &Observation<'_>) -> Result<Plan, PlanError> {
+        let t0 = Instant::now();
+        let images = self.window.stack(&obs.pose);
+        let plane = ROWS * COLS;
+        for (slot, image) in images.iter().enumerate() {
+            self.input[slot * plane..(slot + 1) * plane].copy_from_slice(image.as_slice());
+        }
+        let t1 = Instant::now();
+        let out = self
+            .policy
+            .infer(&self.input)
+            .map_err(|e| PlanError::Internal(e.to_string()))?;
+        let t2 = Instant::now();
+        let last_body = self
+            .last_direction_world_rad
+            .map_or(0.0, |w| wrap_angle(w - obs.pose.yaw_rad));
+        let choice = choose(&out.scores, &out.offsets, last_body, self.config.threshold)?;
+        let path = path_2m(&obs.pose, &choice, self.config.path_length_m)?;
+        self.last_direction_world_rad = Some(wrap_angle(obs.pose.yaw_rad + choice.azimuth_rad));
+        let t3 = Instant::now();
+        let mut plan = Plan::path(path);
+        plan.octant_scores = Some(out.scores);
+        let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();
+        plan.stats.insert("projection_s".into(), secs(t0, t1));
+        plan.stats.insert("inference_s".into(), secs(t1, t2));
+        plan.stats.insert("choice_s".into(), secs(t2, t3));
+        plan.stats
+            .insert("octant".into(), choice.octant.index() as f64);
+        plan.stats
+            .insert("forward".into(), if choice.forward { 1.0 } else { 0.0 });
+        Ok(plan)
+    }
+
+    fn observe(&mut self, scan: &Scan) {
+        self.window.push(Arc::new(scan.clone()));
+    }
+
+    fn reset(&mut self) {
+        self.window.clear();
+        self.last_direction_world_rad = None;
+    }
+
+    fn name(&self) -> &str {
+        "lb"
+    }
+}

@@ -1,0 +1,395 @@
+//! The policy network's tensor contract (names, shapes) and its inference from an ONNX file
+//! through `ort`: the pure-Rust tract backend by default, ONNX Runtime with `onnxruntime`.
+//!
+//! Contract: one input `range_images` `[1, 3, 16, 90]` f32 (the window, newest scan first,
+//! values in [0, 1] as [`crate::range_image`] makes them) and three outputs `scores` `[1, 8]`,
+//! `offsets` `[1, 8, 2]` (rows [azimuth, elevation] offsets in radians, octant order of
+//! [`crate::labels`]) and `reconstruction` `[1, 3, 16, 90]` (training only). A file whose names,
+//! element types or shapes differ is refused on load with the file, the tensor, and what was
+//! expected and found.
+//!
+//! `ort` dispatches through one process-wide API table: the first [`OnnxPolicy`] of a process
+//! chooses the backend ([`Backend`]); asking for another one later is an error, not a silent
+//! switch.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use ort::session::Session;
+use ort::session::builder::GraphOptimizationLevel;
+use ort::value::{TensorElementType, TensorRef};
+
+use crate::labels::OCTANTS;
+use crate::model_info::{TensorInfo, tensor_info};
+use crate::range_image::WINDOW_LEN;
+
+/// Laser rows of the network's input images.
+pub const ROWS: usize = 16;
+/// Azimuth columns of the network's input images.
+pub const COLS: usize = 90;
+/// Floats in one input: window × rows × columns.
+pub const INPUT_LEN: usize = WINDOW_LEN * ROWS * COLS;
+
+/// Name of the input tensor.
+pub const INPUT_NAME: &str = "range_images";
+/// Shape of the input tensor (batch 1).
+pub const INPUT_SHAPE: [usize; 4] = [1, WINDOW_LEN, ROWS, COLS];
+/// Names of the output tensors, in the model's output order.
+pub const OUTPUT_NAMES: [&str; 3] = ["scores", "offsets", "reconstruction"];
+/// Shapes of the output tensors (batch 1), in [`OUTPUT_NAMES`] order.
+pub const OUTPUT_SHAPES: [&[usize]; 3] = [&[1, OCTANTS], &[1, OCTANTS, 2], &INPUT_SHAPE];
+
+/// Which inference engine `ort` dispatches to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Backend {
+    /// tract, pure Rust, compiled in (the default; nothing to install).
+    Tract,
+    /// ONNX Runtime loaded at run time from this `libonnxruntime` (feature `onnxruntime`).
+    OnnxRuntime(PathBuf),
+}
+
+impl std::fmt::Display for Backend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Backend::Tract => write!(f, "tract"),
+            Backend::OnnxRuntime(lib) => write!(f, "onnxruntime ({})", lib.display()),
+        }
+    }
+}
+
+/// Why a model could not be loaded or run.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The file could not be read.
+    #[error("{path}: cannot read the model: {source}")]
+    Io {
+        /// The model file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The engine refused the file (not ONNX, unsupported operator, ...).
+    #[error("{path}: not a usable ONNX model: {message}")]
+    Load {
+        /// The model file.
+        path: PathBuf,
+        /// The engine's message.
+        message: String,
+    },
+    /// The file's inputs or outputs do not match the policy contract.
+    #[error("{path}: {kind} `{tensor}`: expected {expected}, found {found}")]
+    Contract {
+        /// The model file.
+        path: PathBuf,
+        /// "input" or "output".
+        kind: &'static str,
+        /// Tensor name (or position) concerned.
+        tensor: String,
+        /// What the contract wants.
+        expected: String,
+        /// What the file has.
+        found: String,
+    },
+    /// The process already runs another backend.
+    #[error("backend {requested} requested, but this process already runs {active}")]
+    BackendConflict {
+        /// Backend asked for now.
+        requested: Backend,
+        /// Backend chosen by the first model of the process.
+        active: Backend,
+    },
+    /// The backend is not compiled in.
+    #[error("backend {0} is not compiled in (build with the `onnxruntime` feature)")]
+    Unavailable(Backend),
+    /// Running the network failed.
+    #[error("inference failed: {0}")]
+    Inference(String),
+    /// The input has the wrong length.
+    #[error("input has {found} floats, the network takes {INPUT_LEN}")]
+    InputLength {
+        /// Floats given.
+        found: usize,
+    },
+}
+
+/// One forward pass's outputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyOutputs {
+    /// Octant scores.
+    pub scores: [f32; OCTANTS],
+    /// Octant offsets, rows [azimuth, elevation] [rad].
+    pub offsets: [[f32; 2]; OCTANTS],
+    /// The reconstructed input, `INPUT_LEN` floats in input order.
+    pub reconstruction: Vec<f32>,
+}
+
+/// The backend this process runs, set by the first model loaded.
+static ACTIVE_BACKEND: OnceLock<Backend> = OnceLock::new();
+/// The process's one `ort` environment (a backend allows only one per process).
+static ENVIRONMENT: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
+
+/// Installs `backend` as the process's `ort` API (once), or checks it is the one installed.
+fn activate(backend: &Backend) -> Result<(), ModelError> {
+    if matches!(backend, Backend::OnnxRuntime(_)) && !cfg!(feature = "onnxruntime") {
+        return Err(ModelError::Unavailable(backend.clone()));
+    }
+    let mut install_error = None;
+    let active = ACTIVE_BACKEND.get_or_init(|| {
+        install_error = install(backend).err();
+        backend.clone()
+    });
+    if let Some(message) = install_error {
+        return Err(ModelError::Load {
+            path: PathBuf::from(backend.to_string()),
+            message,
+        });
+    }
+    if active != backend {
+        return Err(ModelError::BackendConflict {
+            requested: backend.clone(),
+            active: active.clone(),
+        });
+    }
+    Ok(())
+}
+
+fn install(backend: &Backend) -> Result<(), String> {
+    match backend {
+        Backend::Tract => {
+            ort::set_api(ort_tract::api());
+            Ok(())
+        }
+        #[cfg(feature = "onnxruntime")]
+        Backend::OnnxRuntime(lib) => ort::init_from(lib).map(|_| ()).map_err(|e| e.to_string()),
+        #[cfg(not(feature = "onnxruntime"))]
+        Backend::OnnxRuntime(_) => Err("not compiled in".into()),
+    }
+}
+
+/// A loaded policy network.
+pub struct OnnxPolicy {
+    session: Session,
+    path: PathBuf,
+    backend: Backend,
+}
+
+impl std::fmt::Debug for OnnxPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OnnxPolicy")
+            .field("path", &self.path)
+            .field("backend", &self.backend)
+            .finish()
+    }
+}
+
+impl OnnxPolicy {
+    /// Loads and checks `path` on `backend`, one intra-op thread (the policy is a single small
+    /// network; the harness owns the other core).
+    pub fn load(path: &Path, backend: Backend) -> Result<Self, ModelError> {
+        let bytes = std::fs::read(path).map_err(|source| ModelError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_bytes(&bytes, path, backend)
+    }
+
+    /// Loads and checks an in-memory model; `path` only names it in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path, backend: Backend) -> Result<Self, ModelError> {
+        let load_err = |e: &dyn std::fmt::Display| ModelError::Load {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
+        check_declared(bytes, path)?;
+        activate(&backend)?;
+        let env = ENVIRONMENT
+            .get_or_init(|| ort::init().build().map_err(|e| e.to_string()))
+            .as_ref()
+            .map_err(|e| load_err(e))?;
+        let session = Session::builder(env)
+            .map_err(|e| load_err(&e))?
+            .with_optimization_level(GraphOptimizationLevel::Level3)
+            .map_err(|e| load_err(&e))?
+            .with_intra_threads(1)
+            .map_err(|e| load_err(&e))?
+            .commit_from_memory(bytes)
+            .map_err(|e| load_err(&e))?;
+        check_contract(&session, path)?;
+        Ok(OnnxPolicy {
+            session,
+            path: path.to_path_buf(),
+            backend,
+        })
+    }
+
+    /// The model file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The backend running it.
+    pub fn backend(&self) -> &Backend {
+        &self.backend
+    }
+
+    /// Runs the network on one input of [`INPUT_LEN`] floats (window-major, then rows, then
+    /// columns). Non-finite outputs are returned as they are; the choice rejects them.
+    pub fn infer(&mut self, input: &[f32]) -> Result<PolicyOutputs, ModelError> {
+        if input.len() != INPUT_LEN {
+            return Err(ModelError::InputLength { found: input.len() });
+        }
+        let infer_err = |e: ort::Error| ModelError::Inference(e.to_string());
+        let tensor = TensorRef::from_array_view((INPUT_SHAPE, input)).map_err(infer_err)?;
+        let outputs = self
+            .session
+            .run(ort::inputs![INPUT_NAME => tensor])
+            .map_err(infer_err)?;
+        let get = |i: usize| -> Result<Vec<f32>, ModelError> {
+            let (_, data) = outputs[OUTPUT_NAMES[i]]
+                .try_extract_tensor::<f32>()
+                .map_err(infer_err)?;
+            let want: usize = OUTPUT_SHAPES[i].iter().product();
+            if data.len() != want {
+                return Err(ModelError::Inference(format!(
+                    "output `{}` has {} floats, expected {want}",
+                    OUTPUT_NAMES[i],
+                    data.len()
+                )));
+            }
+            Ok(data.to_vec())
+        };
+        let scores = get(0)?;
+        let offsets = get(1)?;
+        let reconstruction = get(2)?;
+        Ok(PolicyOutputs {
+            scores: std::array::from_fn(|o| scores[o]),
+            offsets: std::array::from_fn(|o| [offsets[2 * o], offsets[2 * o + 1]]),
+            reconstruction,
+        })
+    }
+}
+
+fn shape_text(dims: &[usize]) -> String {
+    let parts: Vec<String> = dims.iter().map(|d| d.to_string()).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+/// One side (inputs or outputs) of the contract.
+struct Side {
+    kind: &'static str,
+    names: &'static [&'static str],
+    shapes: &'static [&'static [usize]],
+}
+
+const INPUTS: Side = Side {
+    kind: "input",
+    names: &[INPUT_NAME],
+    shapes: &[&INPUT_SHAPE],
+};
+const OUTPUTS: Side = Side {
+    kind: "output",
+    names: &OUTPUT_NAMES,
+    shapes: &OUTPUT_SHAPES,
+};
+
+/// Checks one side's tensors (names, element type, shape; symbolic dimensions accepted).
+fn check_side(side: &Side, found: &[TensorInfo], path: &Path) -> Result<(), ModelError> {
+    let listed = found
+        .iter()
+        .map(|t| format!("`{}`", t.name))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let mismatch = |tensor: &str, expected: String, found: String| ModelError::Contract {
+        path: path.to_path_buf(),
+        kind: side.kind,
+        tensor: tensor.to_string(),
+        expected,
+        found,
+    };
+    if found.len() != side.names.len() {
+        return Err(mismatch(
+            "(count)",
+            format!("{} tensors ({})", side.names.len(), side.names.join(", ")),
+            format!("{} ({listed})", found.len()),
+        ));
+    }
+    for (name, dims) in side.names.iter().zip(side.shapes) {
+        let Some(t) = found.iter().find(|t| t.name == *name) else {
+            return Err(mismatch(
+                name,
+                "a tensor of that name".into(),
+                format!("only {listed}"),
+            ));
+        };
+        let shape_ok = t.shape.len() == dims.len()
+            && t.shape
+                .iter()
+                .zip(dims.iter())
+                .all(|(f, &w)| f.is_none_or(|f| f == w as i64));
+        if t.element_type != "FLOAT" || !shape_ok {
+            let dims_found: Vec<String> = t
+                .shape
+                .iter()
+                .map(|d| d.map_or("?".into(), |n| n.to_string()))
+                .collect();
+            return Err(mismatch(
+                name,
+                format!("FLOAT {}", shape_text(dims)),
+                format!("{} [{}]", t.element_type, dims_found.join(", ")),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks the inputs and outputs the file declares against the contract, before any engine
+/// analyses the graph (whose errors would name an inner node rather than the contract).
+fn check_declared(bytes: &[u8], path: &Path) -> Result<(), ModelError> {
+    use tract_onnx::prelude::Framework;
+    let load = |message: String| ModelError::Load {
+        path: path.to_path_buf(),
+        message,
+    };
+    let proto = tract_onnx::onnx()
+        .proto_model_for_read(&mut &bytes[..])
+        .map_err(|e| load(format!("{e:#}")))?;
+    let graph = proto
+        .graph
+        .as_ref()
+        .ok_or_else(|| load("the file has no graph".into()))?;
+    let initializers: std::collections::HashSet<&str> =
+        graph.initializer.iter().map(|t| t.name.as_str()).collect();
+    let inputs: Vec<TensorInfo> = graph
+        .input
+        .iter()
+        .filter(|v| !initializers.contains(v.name.as_str()))
+        .map(tensor_info)
+        .collect();
+    let outputs: Vec<TensorInfo> = graph.output.iter().map(tensor_info).collect();
+    check_side(&INPUTS, &inputs, path)?;
+    check_side(&OUTPUTS, &outputs, path)
+}
+
+/// An engine's view of one input or output, in the declared form's terms.
+fn outlet_info(o: &ort::value::Outlet) -> TensorInfo {
+    let ty = o.dtype();
+    TensorInfo {
+        name: o.name().to_string(),
+        element_type: match ty.tensor_type() {
+            Some(TensorElementType::Float32) => "FLOAT".into(),
+            Some(t) => format!("{t:?}"),
+            None => format!("{ty:?}"),
+        },
+        shape: ty
+            .tensor_shape()
+            .map(|s| s.iter().map(|&d| (d >= 0).then_some(d)).collect())
+            .unwrap_or_default(),
+    }
+}
+
+/// Checks the engine's inputs and outputs against the contract.
+fn check_contract(session: &Session, path: &Path) -> Result<(), ModelError> {
+    let inputs: Vec<TensorInfo> = session.inputs().iter().map(outlet_info).collect();
+    let outputs: Vec<TensorInfo> = session.outputs().iter().map(outlet_info).collect();
+    check_side(&INPUTS, &inputs, path)?;
+    check_side(&OUTPUTS, &outputs, path)
+}

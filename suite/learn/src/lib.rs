@@ -1,0 +1,32 @@
+//! The policy's training side: the `burn` network, its loss, and its export to the ONNX file
+//! that `lbplanner` runs through `ort`.
+//!
+//! The backend is burn's pure-Rust CPU backend `flex` ([`device`]); nothing here needs an
+//! accelerator or a download. Expert data collection and DAgger build on these pieces.
+
+pub mod export;
+pub mod loss;
+pub mod net;
+
+pub use export::{ExportMetadata, export_onnx, init_onnx};
+pub use loss::{LossParts, LossWeights, Targets, loss};
+pub use net::{NetConfig, PolicyNet, PolicyOutput};
+
+/// Why a learning step failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    /// A configuration value is out of range.
+    #[error("network config: {0}")]
+    Config(String),
+    /// burn's ONNX exporter refused the graph.
+    #[error("ONNX export failed: {0}")]
+    Export(String),
+    /// The exported file does not decode or lacks the contract's tensors.
+    #[error("exported ONNX graph: {0}")]
+    Graph(String),
+}
+
+/// The CPU device every function here runs on (burn's pure-Rust `flex` backend).
+pub fn device() -> burn::tensor::Device {
+    burn::tensor::Device::flex()
+}
