@@ -1,7 +1,7 @@
 //! Criterion benches of the policy's hot path: projecting one 28,800-point VLP-16 scan into a
 //! range image (target <= 30 us), and the 3-scan window stack plus the octant choice.
-//! Measured on the shared 2-core dev VM (load ~4-5): project ~233 us, moved scan ~318 us,
-//! window + choice ~863 us; the target is not met there (see the range_image module docs).
+//! Measured on the 2-core dev VM, idle (2026-12-13): project 208 us, moved scan 309 us,
+//! window + choice 834 us; the target is not met there (see the range_image module docs).
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::hint::black_box;

@@ -3,6 +3,9 @@
 //! tract through `ort` (the planner's path) and with tract's own API, side by side. Built with
 //! `--features onnxruntime` and `ORT_DYLIB_PATH=/path/libonnxruntime.so`, the `ort` rows run on
 //! ONNX Runtime instead (one `ort` backend per process), beside tract's own API.
+//! Measured 2026-12-13 on the 2-core dev VM, idle: LB iteration 921 us (target 150: missed; the
+//! three range-image projections take ~830 us of it), inference via ort/tract 94 us, tract's own
+//! API 85 us.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::hint::black_box;
