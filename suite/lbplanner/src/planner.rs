@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use sim::{Observation, Plan, PlanError, Planner, Scan, wrap_angle};
+use sim::{Observation, Plan, PlanError, Planner, wrap_angle};
 
 use crate::choice::{choose, path_2m};
 use crate::policy::{Backend, COLS, INPUT_LEN, ModelError, OnnxPolicy, ROWS};
@@ -92,7 +92,6 @@ pub struct LbPlanner {
 impl LbPlanner {
     /// Loads `model` on `backend` and checks `config`.
     pub fn new(config: LbConfig, model: &Path, backend: Backend) -> Result<Self, LbError> {
-        config.validate()?;
         let policy = OnnxPolicy::load(model, backend)?;
         Self::with_policy(config, policy)
     }
@@ -120,6 +119,12 @@ impl LbPlanner {
 impl Planner for LbPlanner {
     fn plan(&mut self, obs: &Observation<'_>) -> Result<Plan, PlanError> {
         let t0 = Instant::now();
+        // The harness hands over the last scans, newest first (its `scans_in_observation`, 3 by
+        // default): the window is those, not a second copy kept through `observe`.
+        self.window.clear();
+        for scan in obs.scans.iter().take(WINDOW_LEN).rev() {
+            self.window.push(Arc::clone(scan));
+        }
         let images = self.window.stack(&obs.pose);
         let plane = ROWS * COLS;
         for (slot, image) in images.iter().enumerate() {
@@ -149,10 +154,6 @@ impl Planner for LbPlanner {
         plan.stats
             .insert("forward".into(), if choice.forward { 1.0 } else { 0.0 });
         Ok(plan)
-    }
-
-    fn observe(&mut self, scan: &Scan) {
-        self.window.push(Arc::new(scan.clone()));
     }
 
     fn reset(&mut self) {

@@ -52,9 +52,8 @@ fn policy(c: &mut Criterion) {
             start.yaw_rad,
         );
         let ranges = lidar.sweep(&world, &pose, i, false);
-        let scan = Arc::new(lidar.scan(&ranges, pose, 0.1 * i as f64));
-        planner.observe(&scan);
-        scans.push(scan);
+        // Newest first, as the harness hands them over.
+        scans.insert(0, Arc::new(lidar.scan(&ranges, pose, 0.1 * i as f64)));
     }
     let obs = Observation {
         time_s: 0.2,
