@@ -1,10 +1,11 @@
-//! The `tunnelbench` command line: validate scenarios, render them, run episodes, make and
-//! inspect policy files.
+//! The `tunnelbench` command line: validate scenarios, render them, run episodes and seed
+//! sweeps, make and inspect policy files.
 //! Exit status: 0 success, 1 failure while running, 2 bad input (scenario, config, flags).
 
 mod model;
 mod render;
 mod run;
+mod sweep;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -37,6 +38,8 @@ enum Command {
     },
     /// Fly one episode and write `episode.json` (and optionally an MCAP log).
     Run(run::RunArgs),
+    /// Fly one planner over scenario files x seeds (in parallel) and print the seed table.
+    Sweep(sweep::SweepArgs),
     /// Policy network files: write a random one, describe one.
     #[command(subcommand)]
     Model(model::ModelCommand),
@@ -70,6 +73,7 @@ fn main() -> ExitCode {
         Command::Validate { files } => validate(&files),
         Command::Render { file, out } => render::render(&file, &out),
         Command::Run(args) => run::run(&args),
+        Command::Sweep(args) => sweep::sweep(&args),
         Command::Model(cmd) => model::model(&cmd),
     };
     match result {

@@ -70,7 +70,7 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
-fn parse_charge(s: &str) -> Result<ComputeCharge, String> {
+pub fn parse_charge(s: &str) -> Result<ComputeCharge, String> {
     match s {
         "measured" => Ok(ComputeCharge::Measured),
         "none" => Ok(ComputeCharge::None),
@@ -95,44 +95,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     if args.budget_s.is_some_and(|b| !(b > 0.0)) {
         return Err(BadInput("--budget-s must be > 0".into()).into());
     }
-    if args.model.is_some() && args.planner != PlannerKind::Lb {
-        return Err(BadInput("--model is only used with --planner lb".into()).into());
-    }
-    let mut model_hash = None;
-    let (mut planner, planner_config): (Box<dyn Planner>, serde_json::Value) = match args.planner {
-        PlannerKind::Gap => {
-            let cfg: gap::GapConfig = planner_config(args.planner_config.as_deref())?;
-            let json = serde_json::to_value(&cfg)?;
-            (
-                Box::new(gap::Gap::new(cfg).map_err(|e| BadInput(e.to_string()))?),
-                json,
-            )
-        }
-        PlannerKind::Gb => {
-            let cfg: gbplanner::GbConfig = planner_config(args.planner_config.as_deref())?;
-            let json = serde_json::to_value(&cfg)?;
-            let planner =
-                gbplanner::GbPlanner::new(cfg, seed).map_err(|e| BadInput(e.to_string()))?;
-            (Box::new(planner), json)
-        }
-        PlannerKind::Lb => {
-            let model = args
-                .model
-                .as_deref()
-                .ok_or_else(|| BadInput("--planner lb needs --model FILE.onnx".into()))?;
-            let cfg: lbplanner::LbConfig = planner_config(args.planner_config.as_deref())?;
-            let json = serde_json::to_value(&cfg)?;
-            let bytes = std::fs::read(model).map_err(|e| {
-                BadInput(format!("{}: cannot read the model: {e}", model.display()))
-            })?;
-            model_hash = Some(blake3::hash(&bytes).to_hex().to_string());
-            let policy = lbplanner::OnnxPolicy::from_bytes(&bytes, model, backend(&args.backend))
-                .map_err(|e| BadInput(e.to_string()))?;
-            let planner = lbplanner::LbPlanner::with_policy(cfg, policy)
-                .map_err(|e| BadInput(e.to_string()))?;
-            (Box::new(planner), json)
-        }
-    };
+    let spec = PlannerSpec::load(
+        args.planner,
+        args.planner_config.as_deref(),
+        args.model.as_deref(),
+        &args.backend,
+    )?;
+    let (mut planner, planner_config, model_hash) = spec.build(seed)?;
     let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let provenance = sim::Provenance::detect(&repo);
     let out = args.out.clone().unwrap_or_else(|| {
@@ -193,6 +162,115 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     write_results(&out, &result, args)?;
     println!("{}", summary_line(&result, &out));
     Ok(())
+}
+
+/// A planner as the flags describe it, checked once and built per episode.
+#[derive(Debug, Clone)]
+pub struct PlannerSpec {
+    kind: PlannerKind,
+    gap: gap::GapConfig,
+    gb: gbplanner::GbConfig,
+    lb: Option<LbSpec>,
+}
+
+/// The learned planner's parts: its config, the model file's bytes and where they came from.
+#[derive(Debug, Clone)]
+struct LbSpec {
+    config: lbplanner::LbConfig,
+    bytes: Vec<u8>,
+    path: PathBuf,
+    backend: String,
+    hash: String,
+}
+
+impl PlannerSpec {
+    /// Reads the planner config file (if any) and, for `lb`, the model; checks both by
+    /// building one planner, so that bad input fails before any episode runs.
+    pub fn load(
+        kind: PlannerKind,
+        config_file: Option<&Path>,
+        model: Option<&Path>,
+        backend: &str,
+    ) -> anyhow::Result<Self> {
+        if model.is_some() && kind != PlannerKind::Lb {
+            return Err(BadInput("--model is only used with --planner lb".into()).into());
+        }
+        let mut spec = PlannerSpec {
+            kind,
+            gap: gap::GapConfig::default(),
+            gb: gbplanner::GbConfig::default(),
+            lb: None,
+        };
+        match kind {
+            PlannerKind::Gap => spec.gap = planner_config(config_file)?,
+            PlannerKind::Gb => spec.gb = planner_config(config_file)?,
+            PlannerKind::Lb => {
+                let path =
+                    model.ok_or_else(|| BadInput("--planner lb needs --model FILE.onnx".into()))?;
+                let config = planner_config(config_file)?;
+                let bytes = std::fs::read(path).map_err(|e| {
+                    BadInput(format!("{}: cannot read the model: {e}", path.display()))
+                })?;
+                spec.lb = Some(LbSpec {
+                    config,
+                    hash: blake3::hash(&bytes).to_hex().to_string(),
+                    bytes,
+                    path: path.to_path_buf(),
+                    backend: backend.to_string(),
+                });
+            }
+        }
+        spec.build(0)?;
+        Ok(spec)
+    }
+
+    /// The planner's name as results record it.
+    pub fn name(&self) -> &'static str {
+        match self.kind {
+            PlannerKind::Gap => "gap",
+            PlannerKind::Gb => "gb",
+            PlannerKind::Lb => "lb",
+        }
+    }
+
+    /// A fresh planner for an episode with `seed`: the planner, its configuration as JSON and
+    /// the model hash (learned planners only).
+    #[allow(clippy::type_complexity)]
+    pub fn build(
+        &self,
+        seed: u64,
+    ) -> anyhow::Result<(Box<dyn Planner>, serde_json::Value, Option<String>)> {
+        Ok(match (self.kind, &self.lb) {
+            (PlannerKind::Gap, _) => (
+                Box::new(gap::Gap::new(self.gap.clone()).map_err(|e| BadInput(e.to_string()))?),
+                serde_json::to_value(&self.gap)?,
+                None,
+            ),
+            (PlannerKind::Gb, _) => (
+                Box::new(
+                    gbplanner::GbPlanner::new(self.gb.clone(), seed)
+                        .map_err(|e| BadInput(e.to_string()))?,
+                ),
+                serde_json::to_value(&self.gb)?,
+                None,
+            ),
+            (PlannerKind::Lb, Some(lb)) => {
+                let policy =
+                    lbplanner::OnnxPolicy::from_bytes(&lb.bytes, &lb.path, backend(&lb.backend))
+                        .map_err(|e| BadInput(e.to_string()))?;
+                let planner = lbplanner::LbPlanner::with_policy(lb.config.clone(), policy)
+                    .map_err(|e| BadInput(e.to_string()))?;
+                (
+                    Box::new(planner),
+                    serde_json::to_value(&lb.config)?,
+                    Some(lb.hash.clone()),
+                )
+            }
+            (PlannerKind::Lb, None) => {
+                return Err(BadInput("--planner lb needs --model FILE.onnx".into()).into());
+            }
+        })
+    }
 }
 
 /// The inference backend a `--backend` flag names.

@@ -113,6 +113,21 @@ pub struct GbConfig {
     pub frontier_history_radius_m: f32,
     /// Global frontiers are ranked by `gain * exp(-this * graph distance)` [1/m] (our choice).
     pub global_distance_penalty_per_m: f64,
+    /// Radius of the sensor's blind collar [m] (our addition, replacing gbplanner1's blind
+    /// initial motion; 0 disables it). When no planning box can leave the root, the unknown
+    /// voxels within this planar distance and `blind_collar_band_m` of the sensor are set
+    /// free where the fan's edge channel reached past the collar ([`crate::blind`]). 1.7 m:
+    /// a 0.4 m box half height leaves the +-15 deg fan's blind zone at 0.4 / tan 15 deg =
+    /// 1.49 m, plus one voxel.
+    pub blind_collar_radius_m: f32,
+    /// Half height of the blind collar around the sensor [m] (0.6: the extended planning
+    /// box's 0.4 m half height plus one voxel).
+    pub blind_collar_band_m: f32,
+    /// Map frontiers (our addition): before reporting `done`, or when no local path exists,
+    /// fly to the best reachable cluster of free voxels bordering unknown space that the
+    /// sensor has not passed near (see [`crate::frontier`] for why gbplanner1's gain-only
+    /// frontiers lose the far leg of a corner and the head of a ramp).
+    pub frontiers: crate::frontier::FrontierConfig,
     /// Occupancy map (Voxblox stand-in): 0.2 m voxels, 50 m rays.
     pub map: voxmap::MapConfig,
 }
@@ -157,6 +172,9 @@ impl Default for GbConfig {
             frontier_vertex_range_m: 1.0,
             frontier_history_radius_m: 3.0,
             global_distance_penalty_per_m: 0.02,
+            blind_collar_radius_m: 1.7,
+            blind_collar_band_m: 0.6,
+            frontiers: crate::frontier::FrontierConfig::default(),
             map: voxmap::MapConfig::default(),
         }
     }
@@ -361,6 +379,62 @@ impl GbConfig {
                 "frontier_vertex_range_m",
                 "and frontier_history_radius_m must be >= 0",
             ));
+        }
+        if !(self.blind_collar_radius_m >= 0.0
+            && self.blind_collar_radius_m <= self.local_half_extents_m[0]
+            && self.blind_collar_band_m >= 0.0
+            && self.blind_collar_band_m <= self.local_half_extents_m[2] + 1.0)
+        {
+            return Err(invalid(
+                "blind_collar_radius_m",
+                "and blind_collar_band_m must be >= 0 and fit in the local box",
+            ));
+        }
+        let f = &self.frontiers;
+        if !(f.retire_radius_m > 0.0 && f.retire_radius_m.is_finite()) {
+            return Err(invalid("frontiers.retire_radius_m", "must be > 0"));
+        }
+        if !(f.view_radius_m > 0.0 && f.view_radius_m < f.retire_radius_m) {
+            return Err(invalid(
+                "frontiers.view_radius_m",
+                "must be > 0 and below frontiers.retire_radius_m (arrival must retire the view)",
+            ));
+        }
+        if !(f.lattice_m >= self.map.voxel_m && f.lattice_m.is_finite()) {
+            return Err(invalid(
+                "frontiers.lattice_m",
+                "must be at least one map voxel and finite",
+            ));
+        }
+        let thinnest = self
+            .box_levels_m()
+            .iter()
+            .flatten()
+            .copied()
+            .fold(f32::INFINITY, f32::min);
+        if f.lattice_m > thinnest {
+            return Err(invalid(
+                "frontiers.lattice_m",
+                format!(
+                    "must not exceed the thinnest planning box side ({thinnest} m), so that a \
+                     lattice step sweeps only the union of its two boxes"
+                ),
+            ));
+        }
+        if f.min_cluster_voxels == 0 || f.max_nodes == 0 {
+            return Err(invalid(
+                "frontiers.min_cluster_voxels",
+                "and frontiers.max_nodes must be at least 1",
+            ));
+        }
+        if !(f.distance_penalty_per_m >= 0.0 && f.distance_penalty_per_m.is_finite()) {
+            return Err(invalid(
+                "frontiers.distance_penalty_per_m",
+                "must be finite and >= 0",
+            ));
+        }
+        if !(f.trail_step_m > 0.0 && f.trail_step_m.is_finite()) {
+            return Err(invalid("frontiers.trail_step_m", "must be > 0"));
         }
         self.map.validate()?;
         Ok(())

@@ -274,6 +274,27 @@ impl PointIndex {
         out
     }
 
+    /// True if some point lies within `radius_m` of `q` (inclusive); no allocation.
+    pub fn any_within(&self, q: Vec3, radius_m: f32) -> bool {
+        let lo = self.cell(q - Vec3::splat(radius_m));
+        let hi = self.cell(q + Vec3::splat(radius_m));
+        let r2 = radius_m * radius_m;
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    if let Some(ids) = self.cells.get(&IVec3::new(x, y, z))
+                        && ids
+                            .iter()
+                            .any(|&id| self.points[id as usize].distance_squared(q) <= r2)
+                    {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+
     fn for_ring(&self, c: IVec3, ring: i32, mut f: impl FnMut(u32)) {
         for z in -ring..=ring {
             for y in -ring..=ring {

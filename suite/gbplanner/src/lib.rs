@@ -13,6 +13,9 @@
 //!    the relaxed robot boxes. The sampling box is gbplanner1's local box around the robot,
 //!    its z half extent grown with planar distance by `local_slope_deg` (our addition, so
 //!    the graph can follow a ramp; see [`GbConfig::local_slope_deg`]);
+//!    If no box gives a flyable path, the sensor's blind collar is cleared where the fan's
+//!    edge rays show room ([`blind`], our replacement for gbplanner1's blind initial motion)
+//!    and the boxes are tried again;
 //! 3. compute every vertex's volumetric gain with the ray model ([`gain`]), in parallel;
 //! 4. Dijkstra from the root and score every leaf path ([`scoring`]); pick the best. If it is
 //!    "backward" (>= 120 deg off the exploring direction) rebuild with fresh samples
@@ -20,7 +23,11 @@
 //!    forward best;
 //! 5. add new frontier leaves to the global graph, re-evaluate old frontiers, and count rounds
 //!    without a local frontier; when the count reaches `global_trigger_rounds`, fly the global
-//!    graph to the best remaining frontier ([`global`]), or report `done` if none is left;
+//!    graph to the best remaining frontier ([`global`]). When none is left (or no local path
+//!    exists), fly to the best reachable map frontier: a cluster of free voxels bordering
+//!    unknown space that the sensor has not passed near ([`frontier`], our addition: gain
+//!    rays alone lose the far leg of a corner and the head of a ramp). `done` holds only
+//!    when no such frontier is reachable either;
 //! 6. otherwise fly the best path, cut once it passes 7 m, headings along the path.
 //!
 //! `Plan::candidates` holds every scored leaf path: waypoints from the robot, `gain` = the path
@@ -29,8 +36,10 @@
 //! which equals it when missions start facing +x) and follows planar motion of the scan poses
 //! (moving average, alpha 0.3, every 0.75 m).
 
+pub mod blind;
 pub mod collision;
 pub mod config;
+pub mod frontier;
 pub mod gain;
 pub mod global;
 pub mod graph;
@@ -51,6 +60,7 @@ use voxmap::{VoxelMap, VoxelState};
 
 pub use collision::{CollisionGrid, FreeSpace};
 pub use config::{GbConfig, GbConfigError};
+pub use frontier::{FrontierConfig, FrontierSearchStats, FrontierTarget, SensorTrail};
 pub use gain::{GainModel, VolumetricGain};
 pub use global::GlobalGraph;
 pub use graph::{Graph, ShortestPaths};
@@ -71,6 +81,8 @@ pub struct IterationTiming {
     pub scoring_s: f64,
     /// Global graph upkeep: frontier re-evaluation, insertion, repositioning search [s].
     pub global_s: f64,
+    /// Map-frontier search (extraction, clustering, lattice search) [s]; 0 when not run.
+    pub map_frontier_s: f64,
     /// The whole round [s].
     pub total_s: f64,
     /// Vertices of the local graph that was scored.
@@ -89,6 +101,10 @@ pub struct IterationTiming {
     pub max_vertex_unknown: u32,
     /// Most unknown voxels any vertex of the chosen local path saw.
     pub best_path_unknown: u32,
+    /// The map-frontier search of this round, if one ran.
+    pub map_frontier: Option<FrontierSearchStats>,
+    /// Unknown voxels of the sensor's blind collar set free this round ([`blind`]).
+    pub collar_cleared_voxels: usize,
 }
 
 impl IterationTiming {
@@ -110,8 +126,19 @@ impl IterationTiming {
             ("global_frontiers", self.global_frontiers as f64),
             ("max_vertex_unknown", f64::from(self.max_vertex_unknown)),
             ("best_path_unknown", f64::from(self.best_path_unknown)),
+            ("map_frontier_s", self.map_frontier_s),
+            ("collar_cleared_voxels", self.collar_cleared_voxels as f64),
         ]
         .into_iter()
+        .chain(self.map_frontier.iter().flat_map(|f| {
+            [
+                ("map_frontier_voxels", f.frontier_voxels as f64),
+                ("map_frontier_live_voxels", f.live_voxels as f64),
+                ("map_frontier_clusters", f.clusters as f64),
+                ("map_frontier_reachable", f.reachable_clusters as f64),
+                ("map_frontier_nodes", f.nodes as f64),
+            ]
+        }))
         .map(|(k, v)| (k.to_string(), v))
         .collect()
     }
@@ -126,6 +153,8 @@ pub enum PlanKind {
     LocalBackward,
     /// Repositioning through the global graph.
     Global,
+    /// Flying to view a map frontier (free voxels bordering unknown space; [`frontier`]).
+    MapFrontier,
     /// Exploration complete.
     Done,
     /// No path at all (an error was returned).
@@ -148,6 +177,7 @@ pub struct GbPlanner {
     map: VoxelMap,
     model: GainModel,
     global: GlobalGraph,
+    trail: SensorTrail,
     iteration: u64,
     exploring_rad: Option<f64>,
     direction_anchor: Option<DVec3>,
@@ -166,6 +196,7 @@ impl GbPlanner {
         Ok(GbPlanner {
             model: GainModel::new(&config),
             global: GlobalGraph::new(config.neighbour_radius_m),
+            trail: Self::new_trail(&config),
             map,
             config,
             seed,
@@ -178,6 +209,18 @@ impl GbPlanner {
             last_kind: None,
             last_graph: None,
         })
+    }
+
+    fn new_trail(c: &GbConfig) -> SensorTrail {
+        SensorTrail::new(
+            c.frontiers.trail_step_m,
+            c.frontiers.retire_radius_m.max(0.5),
+        )
+    }
+
+    /// Where the sensor has been (retires nearby map frontiers).
+    pub fn sensor_trail(&self) -> &SensorTrail {
+        &self.trail
     }
 
     /// The configuration.
@@ -219,6 +262,7 @@ impl GbPlanner {
             .map(|p| scan.pose.world_from_body(p.as_dvec3()).as_vec3())
             .collect();
         self.map.integrate(origin, &points);
+        self.trail.record(origin);
         self.update_direction(scan.pose.position_m, scan.pose.yaw_rad);
     }
 
@@ -466,6 +510,47 @@ impl GbPlanner {
             .collect()
     }
 
+    /// The best reachable map frontier ([`frontier`]), trying the planning boxes in order;
+    /// `None` when disabled or when none is reachable with any box.
+    fn map_frontier_target(
+        &self,
+        root: Vec3,
+        levels: &[[f32; 3]],
+        t: &mut IterationTiming,
+    ) -> Option<FrontierTarget> {
+        let fc = &self.config.frontiers;
+        if !fc.enabled {
+            return None;
+        }
+        let t0 = Instant::now();
+        let mut found = None;
+        let mut stats = FrontierSearchStats::default();
+        for size in levels {
+            stats = FrontierSearchStats::default();
+            let target = frontier::best_target(
+                &self.map,
+                &self.trail,
+                root,
+                Self::half(*size),
+                fc,
+                &mut stats,
+            );
+            let length: f32 = target.as_ref().map_or(0.0, |t| {
+                t.path.windows(2).map(|w| w[0].distance(w[1])).sum()
+            });
+            if target.is_some() && f64::from(length) > self.config.path_length_min_m {
+                found = target;
+                break;
+            }
+            if stats.clusters == 0 {
+                break;
+            }
+        }
+        t.map_frontier = Some(stats);
+        t.map_frontier_s = t0.elapsed().as_secs_f64();
+        found
+    }
+
     fn finish(&mut self, t: IterationTiming, t_start: Instant, kind: PlanKind) {
         let mut t = t;
         t.total_s = t_start.elapsed().as_secs_f64();
@@ -526,6 +611,41 @@ impl Planner for GbPlanner {
             if r.graph.len() > 1 {
                 round = Some(r);
                 break;
+            }
+        }
+        // Nothing flyable leaves the root with any box: the fan's blind collar ([`blind`]).
+        let flyable = |r: &Option<LocalRound>| {
+            r.as_ref().is_some_and(|r| {
+                r.best
+                    .is_some_and(|b| r.paths[b].length_m > c.path_length_min_m)
+            })
+        };
+        let mut space = space;
+        if !flyable(&round)
+            && c.blind_collar_radius_m > 0.0
+            && let Some(scan) = obs.scans.last()
+        {
+            let t0 = Instant::now();
+            let cleared = blind::clear_collar(
+                &mut self.map,
+                scan,
+                c.blind_collar_radius_m,
+                c.blind_collar_band_m,
+            );
+            t.collar_cleared_voxels = cleared.cleared_voxels;
+            space = self.map.dense(root - local - margin, root + local + margin);
+            t.snapshot_s += t0.elapsed().as_secs_f64();
+            if cleared.cleared_voxels > 0 {
+                for size in &levels {
+                    let h = Self::half(*size);
+                    let r = Some(self.local_round(&space, root, h, build, exploring, &mut t));
+                    build += 1;
+                    if flyable(&r) {
+                        half = h;
+                        round = r;
+                        break;
+                    }
+                }
             }
         }
         let mut backward = false;
@@ -648,7 +768,27 @@ impl Planner for GbPlanner {
                 });
             }
             self.no_frontier_rounds = 0;
-            if self.global.ever_had_frontier() && !local_gain {
+            let finished = self.global.ever_had_frontier() && !local_gain;
+            if (finished || local_path.is_none())
+                && let Some(target) = self.map_frontier_target(root, &levels, &mut t)
+            {
+                let mut prev = root_global;
+                for p in &target.path[1..] {
+                    let g = self.global.add(*p, false, 0.0);
+                    self.global.connect(prev, g);
+                    prev = g;
+                }
+                self.last_end = Some(prev);
+                let path = Self::waypoints(&target.path, obs.pose.yaw_rad);
+                self.finish(t, t_start, PlanKind::MapFrontier);
+                return Ok(Plan {
+                    path,
+                    candidates,
+                    stats: self.timing.stats(),
+                    ..Plan::default()
+                });
+            }
+            if finished {
                 self.last_end = Some(root_global);
                 self.finish(t, t_start, PlanKind::Done);
                 return Ok(Plan {
@@ -662,7 +802,7 @@ impl Planner for GbPlanner {
                 self.last_end = Some(root_global);
                 self.finish(t, t_start, PlanKind::Failed);
                 return Err(PlanError::NoPath(format!(
-                    "no local path from {:.2?} and no frontier was ever found",
+                    "no local path from {:.2?}, no global frontier and no reachable map frontier",
                     root.to_array()
                 )));
             }
@@ -699,6 +839,7 @@ impl Planner for GbPlanner {
     fn reset(&mut self) {
         self.map.clear();
         self.global = GlobalGraph::new(self.config.neighbour_radius_m);
+        self.trail = Self::new_trail(&self.config);
         self.iteration = 0;
         self.exploring_rad = None;
         self.direction_anchor = None;

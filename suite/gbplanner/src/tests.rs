@@ -426,8 +426,13 @@ fn ramp_mission(config: GbConfig, seed: u64) -> (f64, bool) {
 fn a_ramp_is_climbed_to_the_hidden_drift_at_its_head() {
     // With gbplanner1's level +-1 m box the graph cannot follow the ramp far enough for its
     // +-5 deg gain rays to see past the ramp floor: the planner reports done below.
+    // (Map frontiers off: they would send it up the ramp anyway; this checks the wedge.)
     let level = GbConfig {
         local_slope_deg: 0.0,
+        frontiers: FrontierConfig {
+            enabled: false,
+            ..FrontierConfig::default()
+        },
         ..GbConfig::default()
     };
     // (This reproduces the mine world's 0.85 coverage before `local_slope_deg`.)
@@ -468,4 +473,76 @@ fn samples_stay_inside_the_slope_wedge() {
     }
     // Up the ramp the graph leaves the level +-1 m slab.
     assert!(above_level_box > 0, "no vertex above the level box");
+}
+
+/// An L: a 60 m drift along +x, then a 40 m leg along +y from its end. From the start the
+/// LiDAR maps the whole first drift (50 m map rays) but cannot see into the second leg, which
+/// lies beyond every local box and every 20 m gain ray.
+fn corner_world() -> TubeWorld {
+    TubeWorld {
+        segments: vec![
+            (Vec3::ZERO, Vec3::new(60.0, 0.0, 0.0)),
+            (Vec3::new(60.0, 0.0, 0.0), Vec3::new(60.0, 40.0, 0.0)),
+        ],
+        radius_m: 2.0,
+    }
+}
+
+/// Flies a mission in `world` from `pose` until done, an error or `rounds` plans; returns the
+/// farthest `reach(position)` and how it ended (`Some(true)` done, `Some(false)` error).
+fn mission(
+    world: &TubeWorld,
+    config: GbConfig,
+    seed: u64,
+    mut pose: sim::Pose,
+    rounds: usize,
+    reach: impl Fn(Vec3) -> f32,
+) -> (f32, Option<bool>) {
+    let mut p = GbPlanner::new(config, seed).unwrap();
+    let mut scans = start(&mut p, world, pose);
+    let mut best = reach(pose.position_m.as_vec3());
+    for _ in 0..rounds {
+        let plan = match p.plan(&obs(pose, &scans)) {
+            Ok(plan) => plan,
+            Err(_) => return (best, Some(false)),
+        };
+        if plan.done {
+            return (best, Some(true));
+        }
+        pose = fly(&mut p, world, &plan, 600);
+        assert!(
+            world.sdf(pose.position_m.as_vec3()) < -0.5,
+            "left the tunnel at {pose:?}"
+        );
+        best = best.max(reach(pose.position_m.as_vec3()));
+        scans = vec![Arc::new(world.sweep(pose, 600, 0.0))];
+    }
+    (best, None)
+}
+
+#[test]
+fn the_far_leg_of_a_corner_beyond_the_gain_rays_is_explored() {
+    let world = corner_world();
+    let pose = sim::Pose::new(DVec3::new(20.0, 0.0, 0.0), 0.0);
+    let into_leg = |q: Vec3| if q.x > 55.0 { q.y } else { 0.0 };
+    // gbplanner1's frontiers alone: the mission ends without entering the second leg (the
+    // square circuit's "done at 0.52 coverage").
+    let gain_only = GbConfig {
+        frontiers: FrontierConfig {
+            enabled: false,
+            ..FrontierConfig::default()
+        },
+        ..GbConfig::default()
+    };
+    let (y, end) = mission(&world, gain_only, 3, pose, 40, into_leg);
+    assert!(
+        y < 5.0 && end.is_some(),
+        "gain-only: {y:.1} m into the leg, end {end:?}"
+    );
+    // Map frontiers: the corner is reached, the leg flown to its end, the mission finishes.
+    for seed in [3, 4] {
+        let (y, end) = mission(&world, GbConfig::default(), seed, pose, 60, into_leg);
+        assert!(y > 30.0, "seed {seed}: only {y:.1} m into the leg");
+        assert_eq!(end, Some(true), "seed {seed}: did not finish");
+    }
 }

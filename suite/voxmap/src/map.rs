@@ -417,6 +417,47 @@ impl VoxelMap {
         out
     }
 
+    /// Frontier voxels: free voxels with at least one unknown face neighbour (the boundary
+    /// between mapped free space and the unobserved), sorted by (x, y, z).
+    pub fn frontier_voxels(&self) -> Vec<IVec3> {
+        const FACES: [IVec3; 6] = [
+            IVec3::X,
+            IVec3::NEG_X,
+            IVec3::Y,
+            IVec3::NEG_Y,
+            IVec3::Z,
+            IVec3::NEG_Z,
+        ];
+        let mut out = Vec::new();
+        for (key, block) in &self.blocks {
+            let base = *key * BLOCK_VOXELS;
+            for (i, &code) in block.iter().enumerate() {
+                if code != FREE {
+                    continue;
+                }
+                let i = i as i32;
+                let l = IVec3::new(
+                    i & BLOCK_MASK,
+                    (i >> BLOCK_SHIFT) & BLOCK_MASK,
+                    i >> (2 * BLOCK_SHIFT),
+                );
+                let unknown_face = FACES.iter().any(|f| {
+                    let n = l + *f;
+                    if n.cmpge(IVec3::ZERO).all() && n.cmplt(IVec3::splat(BLOCK_VOXELS)).all() {
+                        block[local_index(n)] == UNKNOWN
+                    } else {
+                        self.code(base + n) == UNKNOWN
+                    }
+                });
+                if unknown_face {
+                    out.push(base + l);
+                }
+            }
+        }
+        out.sort_unstable_by_key(|v| v.to_array());
+        out
+    }
+
     /// The voxel index range `(min, max)` (inclusive) of the allocated blocks: every observed
     /// voxel lies inside it. `None` for an empty map.
     pub fn block_bounds(&self) -> Option<(IVec3, IVec3)> {
@@ -526,6 +567,37 @@ mod tests {
             }
         }
         c
+    }
+
+    #[test]
+    fn frontier_voxels_are_free_voxels_facing_unknown() {
+        let mut m = map(0);
+        // A free 3 x 1 x 1 row inside an occupied shell, except one open end at x = 3 and a
+        // free voxel across a block boundary (x = 15 | 16) facing unknown on all sides.
+        for x in -1..=3 {
+            for y in -1..=1 {
+                for z in -1..=1 {
+                    m.set_state_at(IVec3::new(x, y, z), VoxelState::Occupied);
+                }
+            }
+        }
+        for x in 0..3 {
+            m.set_state_at(IVec3::new(x, 0, 0), VoxelState::Free);
+        }
+        m.set_state_at(IVec3::new(3, 0, 0), VoxelState::Unknown);
+        m.set_state_at(IVec3::new(15, 0, 0), VoxelState::Free);
+        m.set_state_at(IVec3::new(16, 0, 0), VoxelState::Free);
+        assert_eq!(
+            m.frontier_voxels(),
+            vec![
+                IVec3::new(2, 0, 0),
+                IVec3::new(15, 0, 0),
+                IVec3::new(16, 0, 0)
+            ]
+        );
+        // Closing the open end leaves only the lone pair.
+        m.set_state_at(IVec3::new(3, 0, 0), VoxelState::Occupied);
+        assert_eq!(m.frontier_voxels().len(), 2);
     }
 
     #[test]
