@@ -37,6 +37,9 @@ pub struct SweepArgs {
     /// Policy network (ONNX) for `--planner lb`.
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Inference backend for `--planner lb` (as `run --backend`).
+    #[arg(long, default_value = "tract")]
+    pub backend: String,
     /// Mission budget [s] (default: each scenario's).
     #[arg(long)]
     pub budget_s: Option<f64>,
@@ -148,11 +151,21 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
         args.planner,
         args.planner_config.as_deref(),
         args.model.as_deref(),
-        "tract",
+        &args.backend,
     )?;
-    let mut worlds = Vec::new();
+    let mut worlds: Vec<(scenario::Scenario, sim::World)> = Vec::new();
     for file in &args.scenarios {
-        worlds.push(crate::load_world(file)?);
+        let (scenario, world) = crate::load_world(file)?;
+        if let Some((other, _)) = worlds.iter().find(|(s, _)| s.name == scenario.name) {
+            return Err(BadInput(format!(
+                "{} and {} both name scenario `{}`: their runs would share a folder",
+                other.path.display(),
+                file.display(),
+                scenario.name
+            ))
+            .into());
+        }
+        worlds.push((scenario, world));
     }
     let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let provenance = sim::Provenance::detect(&repo);
@@ -177,7 +190,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
     );
     let next = AtomicUsize::new(0);
     let rows: Mutex<Vec<(usize, Row)>> = Mutex::new(Vec::new());
-    let failures: Mutex<Vec<anyhow::Error>> = Mutex::new(Vec::new());
+    let failures: Mutex<Vec<(usize, anyhow::Error)>> = Mutex::new(Vec::new());
     std::thread::scope(|scope| {
         for _ in 0..args.jobs.min(jobs.len()) {
             scope.spawn(|| {
@@ -221,7 +234,10 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
                                 .unwrap_or_else(|e| e.into_inner())
                                 .push((i, row));
                         }
-                        Err(e) => failures.lock().unwrap_or_else(|e| e.into_inner()).push(e),
+                        Err(e) => failures
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .push((i, e)),
                     }
                     bar.inc(1);
                 }
@@ -232,8 +248,17 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
     let mut rows: Vec<(usize, Row)> = rows.into_inner().unwrap_or_else(|e| e.into_inner());
     rows.sort_by_key(|(i, _)| *i);
     let rows: Vec<Row> = rows.into_iter().map(|(_, r)| r).collect();
+    let mut failures = failures.into_inner().unwrap_or_else(|e| e.into_inner());
+    failures.sort_by_key(|(i, _)| *i);
     let command: Vec<String> = std::env::args().collect();
-    let table = markdown(&rows, args.require_coverage);
+    let mut table = markdown(&rows, args.require_coverage);
+    if !failures.is_empty() {
+        table.push_str("\nRuns that failed to run:\n\n");
+        for (i, e) in &failures {
+            let (w, seed) = jobs[*i];
+            table.push_str(&format!("- {} seed {seed}: {e:#}\n", worlds[w].0.name));
+        }
+    }
     let text = format!(
         "# Sweep: {} over {} scenario(s) x seeds {}\n\nCommand: `{}`\n\n- commit: {}\n- machine: {} ({}, {} threads, {})\n- started: {}\n- jobs: {}\n\n{table}",
         spec.name(),
@@ -252,8 +277,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
     write_atomic(&out.join("runs.csv"), csv(&rows).as_bytes())?;
     println!("{table}");
     println!("-> {}", out.join("SWEEP.md").display());
-    let failures = failures.into_inner().unwrap_or_else(|e| e.into_inner());
-    if let Some(e) = failures.into_iter().next() {
+    if let Some((_, e)) = failures.into_iter().next() {
         return Err(e.context("a sweep episode failed to run"));
     }
     if let Some(min) = args.require_coverage {
@@ -270,7 +294,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
 
 fn seed_text(seeds: &[u64]) -> String {
     match (seeds.first(), seeds.last()) {
-        (Some(a), Some(b)) if (b - a) as usize + 1 == seeds.len() => format!("{a}..{b}"),
+        (Some(a), Some(b)) if b - a == seeds.len() as u64 - 1 => format!("{a}..{b}"),
         _ => seeds
             .iter()
             .map(u64::to_string)

@@ -383,7 +383,7 @@ impl GbConfig {
         if !(self.blind_collar_radius_m >= 0.0
             && self.blind_collar_radius_m <= self.local_half_extents_m[0]
             && self.blind_collar_band_m >= 0.0
-            && self.blind_collar_band_m <= self.local_half_extents_m[2] + 1.0)
+            && self.blind_collar_band_m <= self.sampling_half_extents_m()[2])
         {
             return Err(invalid(
                 "blind_collar_radius_m",
@@ -391,50 +391,58 @@ impl GbConfig {
             ));
         }
         let f = &self.frontiers;
-        if !(f.retire_radius_m > 0.0 && f.retire_radius_m.is_finite()) {
-            return Err(invalid("frontiers.retire_radius_m", "must be > 0"));
-        }
-        if !(f.view_radius_m > 0.0 && f.view_radius_m < f.retire_radius_m) {
-            return Err(invalid(
-                "frontiers.view_radius_m",
-                "must be > 0 and below frontiers.retire_radius_m (arrival must retire the view)",
-            ));
-        }
-        if !(f.lattice_m >= self.map.voxel_m && f.lattice_m.is_finite()) {
-            return Err(invalid(
-                "frontiers.lattice_m",
-                "must be at least one map voxel and finite",
-            ));
-        }
-        let thinnest = self
-            .box_levels_m()
-            .iter()
-            .flatten()
-            .copied()
-            .fold(f32::INFINITY, f32::min);
-        if f.lattice_m > thinnest {
-            return Err(invalid(
-                "frontiers.lattice_m",
-                format!(
-                    "must not exceed the thinnest planning box side ({thinnest} m), so that a \
-                     lattice step sweeps only the union of its two boxes"
-                ),
-            ));
-        }
-        if f.min_cluster_voxels == 0 || f.max_nodes == 0 {
-            return Err(invalid(
-                "frontiers.min_cluster_voxels",
-                "and frontiers.max_nodes must be at least 1",
-            ));
-        }
-        if !(f.distance_penalty_per_m >= 0.0 && f.distance_penalty_per_m.is_finite()) {
-            return Err(invalid(
-                "frontiers.distance_penalty_per_m",
-                "must be finite and >= 0",
-            ));
-        }
-        if !(f.trail_step_m > 0.0 && f.trail_step_m.is_finite()) {
-            return Err(invalid("frontiers.trail_step_m", "must be > 0"));
+        if f.enabled {
+            if !(f.retire_radius_m > 0.0 && f.retire_radius_m.is_finite()) {
+                return Err(invalid("frontiers.retire_radius_m", "must be > 0"));
+            }
+            if !(f.view_radius_m > 0.0 && f.view_radius_m < f.retire_radius_m) {
+                return Err(invalid(
+                    "frontiers.view_radius_m",
+                    "must be > 0 and below frontiers.retire_radius_m (arrival must retire the view)",
+                ));
+            }
+            if !(f.lattice_m >= self.map.voxel_m && f.lattice_m.is_finite()) {
+                return Err(invalid(
+                    "frontiers.lattice_m",
+                    "must be at least one map voxel and finite",
+                ));
+            }
+            let thinnest = self
+                .box_levels_m()
+                .iter()
+                .flatten()
+                .copied()
+                .fold(f32::INFINITY, f32::min);
+            if f.lattice_m > thinnest {
+                return Err(invalid(
+                    "frontiers.lattice_m",
+                    format!(
+                        "must not exceed the thinnest planning box side ({thinnest} m), so that a \
+                         lattice step sweeps only the union of its two boxes"
+                    ),
+                ));
+            }
+            if f.min_cluster_voxels == 0 || f.max_nodes == 0 {
+                return Err(invalid(
+                    "frontiers.min_cluster_voxels",
+                    "and frontiers.max_nodes must be at least 1",
+                ));
+            }
+            if !(f.distance_penalty_per_m >= 0.0 && f.distance_penalty_per_m.is_finite()) {
+                return Err(invalid(
+                    "frontiers.distance_penalty_per_m",
+                    "must be finite and >= 0",
+                ));
+            }
+            if !(f.trail_step_m > 0.0 && f.trail_step_m.is_finite()) {
+                return Err(invalid("frontiers.trail_step_m", "must be > 0"));
+            }
+            if !(f.view_radius_m + f.trail_step_m < f.retire_radius_m) {
+                return Err(invalid(
+                    "frontiers.trail_step_m",
+                    "plus frontiers.view_radius_m must stay below frontiers.retire_radius_m",
+                ));
+            }
         }
         self.map.validate()?;
         Ok(())

@@ -50,7 +50,7 @@ pub struct FrontierConfig {
     /// Spacing of the search lattice [m] (0.4 = two voxels).
     pub lattice_m: f32,
     /// Most lattice nodes one search expands (bounds time and memory; 400k nodes cover
-    /// about 64,000 m³ of free space at 0.4 m).
+    /// about 25,600 m³ of free space at 0.4 m).
     pub max_nodes: usize,
     /// Clusters are ranked by `voxels * exp(-this * lattice distance)` [1/m] (0.02, as
     /// `global_distance_penalty_per_m`).
@@ -94,6 +94,9 @@ impl SensorTrail {
 
     /// Records the sensor at `p` unless it is within the step of the last recorded position.
     pub fn record(&mut self, p: Vec3) {
+        if !p.is_finite() {
+            return;
+        }
         if self.last.is_none_or(|l| l.distance(p) >= self.step_m) {
             self.index.insert(p);
             self.last = Some(p);
@@ -198,17 +201,19 @@ pub fn live_clusters(
     clusters
 }
 
-/// The best live frontier cluster the robot box (`half`, [m]) can reach from `start` through
-/// free mapped space, with the path to view it; `None` when no cluster is reachable.
+/// The best of `clusters` ([`live_clusters`]) the robot box (`half`, [m]) can reach from
+/// `start` through free mapped space, with the path to view it; `None` when none is reachable.
+/// The start node itself never counts as viewing (what it views the trail has retired).
 pub fn best_target(
     map: &VoxelMap,
-    trail: &SensorTrail,
+    clusters: &[Vec<IVec3>],
     start: Vec3,
     half: Vec3,
     c: &FrontierConfig,
     stats: &mut FrontierSearchStats,
 ) -> Option<FrontierTarget> {
-    let clusters = live_clusters(map, trail, c, stats);
+    stats.nodes = 0;
+    stats.reachable_clusters = 0;
     if clusters.is_empty() {
         return None;
     }
@@ -253,7 +258,7 @@ pub fn best_target(
                     };
                     for (k, q) in list {
                         let slot = &mut viewer[*k as usize];
-                        if slot.is_none() && q.distance_squared(p) <= r2 {
+                        if s > 0 && slot.is_none() && q.distance_squared(p) <= r2 {
                             *slot = Some((n, s));
                             open -= 1;
                         }
@@ -360,6 +365,24 @@ mod tests {
         m
     }
 
+    /// The search from (2, 1, 1) with the smallest planning box.
+    fn target(
+        map: &VoxelMap,
+        trail: &SensorTrail,
+        c: &FrontierConfig,
+        stats: &mut FrontierSearchStats,
+    ) -> Option<FrontierTarget> {
+        let clusters = live_clusters(map, trail, c, stats);
+        best_target(
+            map,
+            &clusters,
+            Vec3::new(2.0, 1.0, 1.0),
+            Vec3::new(0.6, 0.6, 0.3),
+            c,
+            stats,
+        )
+    }
+
     #[test]
     fn the_unseen_far_leg_of_a_corner_is_a_reachable_target() {
         let map = l_map(|p| p.y > 10.0);
@@ -370,8 +393,7 @@ mod tests {
         let c = FrontierConfig::default();
         let mut stats = FrontierSearchStats::default();
         let half = Vec3::new(0.6, 0.6, 0.3);
-        let t = best_target(&map, &trail, Vec3::new(2.0, 1.0, 1.0), half, &c, &mut stats)
-            .expect("a target");
+        let t = target(&map, &trail, &c, &mut stats).expect("a target");
         assert_eq!(stats.clusters, 1, "{stats:?}");
         // The frontier is the face y = 10 of the far leg.
         assert!((t.cluster_center.y - 9.9).abs() < 0.2, "{t:?}");
@@ -396,28 +418,15 @@ mod tests {
         trail.record(Vec3::new(2.0, 1.0, 1.0));
         let c = FrontierConfig::default();
         let mut stats = FrontierSearchStats::default();
-        let half = Vec3::new(0.6, 0.6, 0.3);
-        assert!(
-            best_target(&map, &trail, Vec3::new(2.0, 1.0, 1.0), half, &c, &mut stats).is_none()
-        );
+        assert!(target(&map, &trail, &c, &mut stats).is_none());
         assert!(
             stats.frontier_voxels > 0 && stats.live_voxels == 0,
             "{stats:?}"
         );
-        // The same pocket seen from afar is live, but a tiny one is not worth a flight.
+        // A tiny pocket far from the trail is live, but not worth a flight.
         let tiny = l_map(|p| p.distance(Vec3::new(15.1, 1.1, 1.1)) < 0.15);
         let mut stats = FrontierSearchStats::default();
-        assert!(
-            best_target(
-                &tiny,
-                &trail,
-                Vec3::new(2.0, 1.0, 1.0),
-                half,
-                &c,
-                &mut stats
-            )
-            .is_none()
-        );
+        assert!(target(&tiny, &trail, &c, &mut stats).is_none());
         assert!(stats.live_voxels > 0 && stats.clusters == 0, "{stats:?}");
     }
 
@@ -435,10 +444,7 @@ mod tests {
         let trail = SensorTrail::new(0.5, 3.0);
         let c = FrontierConfig::default();
         let mut stats = FrontierSearchStats::default();
-        let half = Vec3::new(0.6, 0.6, 0.3);
-        assert!(
-            best_target(&map, &trail, Vec3::new(2.0, 1.0, 1.0), half, &c, &mut stats).is_none()
-        );
+        assert!(target(&map, &trail, &c, &mut stats).is_none());
         assert_eq!(stats.reachable_clusters, 0);
         assert!(stats.clusters >= 1, "{stats:?}");
     }

@@ -126,12 +126,15 @@ impl IterationTiming {
             ("global_frontiers", self.global_frontiers as f64),
             ("max_vertex_unknown", f64::from(self.max_vertex_unknown)),
             ("best_path_unknown", f64::from(self.best_path_unknown)),
-            ("map_frontier_s", self.map_frontier_s),
-            ("collar_cleared_voxels", self.collar_cleared_voxels as f64),
         ]
         .into_iter()
+        .chain(
+            (self.collar_cleared_voxels > 0)
+                .then_some(("collar_cleared_voxels", self.collar_cleared_voxels as f64)),
+        )
         .chain(self.map_frontier.iter().flat_map(|f| {
             [
+                ("map_frontier_s", self.map_frontier_s),
                 ("map_frontier_voxels", f.frontier_voxels as f64),
                 ("map_frontier_live_voxels", f.live_voxels as f64),
                 ("map_frontier_clusters", f.clusters as f64),
@@ -525,24 +528,24 @@ impl GbPlanner {
         let t0 = Instant::now();
         let mut found = None;
         let mut stats = FrontierSearchStats::default();
+        let clusters = frontier::live_clusters(&self.map, &self.trail, fc, &mut stats);
         for size in levels {
-            stats = FrontierSearchStats::default();
+            if clusters.is_empty() {
+                break;
+            }
             let target = frontier::best_target(
                 &self.map,
-                &self.trail,
+                &clusters,
                 root,
                 Self::half(*size),
                 fc,
                 &mut stats,
             );
-            let length: f32 = target.as_ref().map_or(0.0, |t| {
-                t.path.windows(2).map(|w| w[0].distance(w[1])).sum()
+            let length_m: f32 = target.as_ref().map_or(0.0, |target| {
+                target.path.windows(2).map(|w| w[0].distance(w[1])).sum()
             });
-            if target.is_some() && f64::from(length) > self.config.path_length_min_m {
+            if target.is_some() && f64::from(length_m) > self.config.path_length_min_m {
                 found = target;
-                break;
-            }
-            if stats.clusters == 0 {
                 break;
             }
         }
@@ -586,7 +589,7 @@ impl Planner for GbPlanner {
         self.clear_robot_box(root, first_half);
         let margin = max_half + Vec3::splat(2.0 * c.map.voxel_m);
         let local = Vec3::from_array(c.sampling_half_extents_m());
-        let space = self.map.dense(root - local - margin, root + local + margin);
+        let mut space = self.map.dense(root - local - margin, root + local + margin);
         t.snapshot_s += t0.elapsed().as_secs_f64();
 
         // Global graph: where we plan from, joined to where the last plan ended.
@@ -620,7 +623,6 @@ impl Planner for GbPlanner {
                     .is_some_and(|b| r.paths[b].length_m > c.path_length_min_m)
             })
         };
-        let mut space = space;
         if !flyable(&round)
             && c.blind_collar_radius_m > 0.0
             && let Some(scan) = obs.scans.last()
@@ -801,8 +803,13 @@ impl Planner for GbPlanner {
             if local_path.is_none() {
                 self.last_end = Some(root_global);
                 self.finish(t, t_start, PlanKind::Failed);
+                let what = if c.frontiers.enabled {
+                    "no global frontier and no reachable map frontier"
+                } else {
+                    "no frontier was ever found"
+                };
                 return Err(PlanError::NoPath(format!(
-                    "no local path from {:.2?}, no global frontier and no reachable map frontier",
+                    "no local path from {:.2?} and {what}",
                     root.to_array()
                 )));
             }

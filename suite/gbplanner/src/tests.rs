@@ -17,7 +17,12 @@ fn obs<'a>(pose: sim::Pose, scans: &'a [Arc<Scan>]) -> Observation<'a> {
 
 /// Flies a plan: scans every metre along it, returns the final pose.
 fn fly(p: &mut GbPlanner, world: &TubeWorld, plan: &Plan, az: usize) -> sim::Pose {
-    let mut last = sim::Pose::default();
+    // A path of one waypoint leaves the robot where it is (its first waypoint).
+    let mut last = plan
+        .path
+        .first()
+        .map(|w| sim::Pose::new(w.position_m, w.yaw_rad))
+        .unwrap_or_default();
     for w in plan.path.windows(2) {
         let (a, b) = (w[0].position_m, w[1].position_m);
         let n = (a.distance(b).ceil() as usize).max(1);
@@ -91,6 +96,53 @@ fn bad_configurations_are_rejected_at_construction() {
                 ..GbConfig::default()
             },
             "voxel_m",
+        ),
+        (
+            GbConfig {
+                frontiers: FrontierConfig {
+                    view_radius_m: 3.5,
+                    ..FrontierConfig::default()
+                },
+                ..GbConfig::default()
+            },
+            "frontiers.view_radius_m",
+        ),
+        (
+            GbConfig {
+                frontiers: FrontierConfig {
+                    lattice_m: 0.8,
+                    ..FrontierConfig::default()
+                },
+                ..GbConfig::default()
+            },
+            "frontiers.lattice_m",
+        ),
+        (
+            GbConfig {
+                frontiers: FrontierConfig {
+                    trail_step_m: 1.6,
+                    ..FrontierConfig::default()
+                },
+                ..GbConfig::default()
+            },
+            "frontiers.trail_step_m",
+        ),
+        (
+            GbConfig {
+                frontiers: FrontierConfig {
+                    max_nodes: 0,
+                    ..FrontierConfig::default()
+                },
+                ..GbConfig::default()
+            },
+            "frontiers.min_cluster_voxels",
+        ),
+        (
+            GbConfig {
+                blind_collar_radius_m: -1.0,
+                ..GbConfig::default()
+            },
+            "blind_collar_radius_m",
         ),
     ];
     for (config, field) in cases {
