@@ -1,5 +1,8 @@
 //! `tunnelbench sweep`: one planner over scenario files x seeds, episodes in parallel, one
 //! `episode.json` per run, and the table of the seed check (printed and written as Markdown/CSV).
+//!
+//! The table is rewritten after every run, and a run whose `episode.json` is already in the
+//! output folder with the same inputs is kept, so an interrupted sweep restarts where it was.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -46,11 +49,20 @@ pub struct SweepArgs {
     /// How planning time is charged: measured, none, or seconds.
     #[arg(long, default_value = "measured", value_parser = parse_charge)]
     pub compute_charge: ComputeCharge,
+    /// Fly nothing: tabulate the runs already finished in the output folder (the others are
+    /// listed as not run), e.g. while a sweep is still going or after one was stopped.
+    #[arg(long)]
+    pub table_only: bool,
     /// Exit with status 1 unless every run ends `done` with coverage >= this fraction and no
     /// collision (the expert's acceptance check); without it the sweep only reports.
     #[arg(long)]
     pub require_coverage: Option<f64>,
 }
+
+/// A run `--table-only` found no finished result for.
+#[derive(Debug, thiserror::Error)]
+#[error("not run yet")]
+struct NotRun;
 
 /// A sorted, deduplicated seed list.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -199,6 +211,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
                     let Some(&(w, seed)) = jobs.get(i) else { break };
                     let (scenario, world) = &worlds[w];
                     let outcome = (|| -> anyhow::Result<Row> {
+                        let dir = out.join(format!("{}-seed{seed}", scenario.name));
                         let (mut planner, planner_config, model_hash) = spec.build(seed)?;
                         let setup = EpisodeSetup {
                             provenance: provenance.clone(),
@@ -206,6 +219,12 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
                             model_hash,
                             ..EpisodeSetup::new(world, scenario, seed)
                         };
+                        if let Some(done) = finished(&dir, &setup, &config, spec.name()) {
+                            return Ok(Row::of(&done));
+                        }
+                        if args.table_only {
+                            return Err(NotRun.into());
+                        }
                         let result = sim::run_episode(
                             setup,
                             &config,
@@ -214,7 +233,6 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
                             |_| {},
                         )
                         .with_context(|| format!("{} seed {seed}", scenario.name))?;
-                        let dir = out.join(format!("{}-seed{seed}", scenario.name));
                         write_atomic(
                             &dir.join("episode.json"),
                             &serde_json::to_vec_pretty(&result)?,
@@ -230,9 +248,22 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
                                 termination_name(&row.termination),
                                 row.coverage
                             ));
-                            rows.lock()
-                                .unwrap_or_else(|e| e.into_inner())
-                                .push((i, row));
+                            let mut rows = rows.lock().unwrap_or_else(|e| e.into_inner());
+                            rows.push((i, row));
+                            // The table so far, so that an interrupted sweep keeps it.
+                            let mut sorted = rows.clone();
+                            sorted.sort_by_key(|(i, _)| *i);
+                            let sorted: Vec<Row> = sorted.into_iter().map(|(_, r)| r).collect();
+                            let partial = format!(
+                                "# Sweep in progress: {} of {} runs\n\n{}",
+                                sorted.len(),
+                                jobs.len(),
+                                markdown(&sorted, args.require_coverage)
+                            );
+                            if let Err(e) = write_atomic(&out.join("SWEEP.md"), partial.as_bytes())
+                            {
+                                tracing::warn!("writing the partial sweep table: {e:#}");
+                            }
                         }
                         Err(e) => failures
                             .lock()
@@ -252,6 +283,20 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
     failures.sort_by_key(|(i, _)| *i);
     let command: Vec<String> = std::env::args().collect();
     let mut table = markdown(&rows, args.require_coverage);
+    let not_run: Vec<usize> = failures
+        .iter()
+        .filter(|(_, e)| e.is::<NotRun>())
+        .map(|(i, _)| *i)
+        .collect();
+    failures.retain(|(_, e)| !e.is::<NotRun>());
+    if !not_run.is_empty() {
+        table.push_str(&format!("\nNot run yet ({}):", not_run.len()));
+        for i in &not_run {
+            let (w, seed) = jobs[*i];
+            table.push_str(&format!(" {} seed {seed};", worlds[w].0.name));
+        }
+        table.push('\n');
+    }
     if !failures.is_empty() {
         table.push_str("\nRuns that failed to run:\n\n");
         for (i, e) in &failures {
@@ -280,6 +325,14 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
     if let Some((_, e)) = failures.into_iter().next() {
         return Err(e.context("a sweep episode failed to run"));
     }
+    if !not_run.is_empty() {
+        anyhow::bail!(
+            "{} of {} runs are not in {} yet",
+            not_run.len(),
+            jobs.len(),
+            out.display()
+        );
+    }
     if let Some(min) = args.require_coverage {
         let bad = rows.iter().filter(|r| !r.passes(min)).count();
         if bad > 0 {
@@ -290,6 +343,27 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The result already in `dir`, if it was written whole by an episode with the same scenario
+/// file, planner, planner configuration, seed and episode configuration (then the sweep keeps
+/// it instead of flying the run again).
+fn finished(
+    dir: &Path,
+    setup: &EpisodeSetup<'_>,
+    config: &EpisodeConfig,
+    planner: &str,
+) -> Option<EpisodeResult> {
+    let bytes = std::fs::read(dir.join("episode.json")).ok()?;
+    let r: EpisodeResult = serde_json::from_slice(&bytes).ok()?;
+    (r.schema_version == sim::result::SCHEMA_VERSION
+        && r.planner == planner
+        && r.seed == setup.seed
+        && r.scenario.file_hash == setup.scenario.file_hash
+        && r.planner_config == setup.planner_config
+        && r.model_hash == setup.model_hash
+        && r.config == *config)
+        .then_some(r)
 }
 
 fn seed_text(seeds: &[u64]) -> String {
