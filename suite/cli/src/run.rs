@@ -70,6 +70,15 @@ pub struct RunArgs {
     pub quiet: bool,
 }
 
+/// Refuses a `--budget-s` that is not a positive number of seconds.
+pub fn check_budget(budget_s: Option<f64>) -> anyhow::Result<()> {
+    if budget_s.is_some_and(|b| !(b > 0.0)) {
+        return Err(BadInput("--budget-s must be > 0".into()).into());
+    }
+    Ok(())
+}
+
+/// Parses `--compute-charge`: `measured`, `none` or seconds >= 0.
 pub fn parse_charge(s: &str) -> Result<ComputeCharge, String> {
     match s {
         "measured" => Ok(ComputeCharge::Measured),
@@ -92,9 +101,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         compute_charge: args.compute_charge,
         ..EpisodeConfig::default()
     };
-    if args.budget_s.is_some_and(|b| !(b > 0.0)) {
-        return Err(BadInput("--budget-s must be > 0".into()).into());
-    }
+    check_budget(args.budget_s)?;
     let spec = PlannerSpec::load(
         args.planner,
         args.planner_config.as_deref(),

@@ -14,7 +14,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sim::{ComputeCharge, EpisodeConfig, EpisodeResult, EpisodeSetup, Termination};
 
 use crate::BadInput;
-use crate::run::{PlannerKind, PlannerSpec, parse_charge, write_atomic};
+use crate::run::{PlannerKind, PlannerSpec, check_budget, parse_charge, write_atomic};
 
 /// Flags of `tunnelbench sweep`.
 #[derive(Debug, Args)]
@@ -150,9 +150,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
     if args.jobs == 0 {
         return Err(BadInput("--jobs must be at least 1".into()).into());
     }
-    if args.budget_s.is_some_and(|b| !(b > 0.0)) {
-        return Err(BadInput("--budget-s must be > 0".into()).into());
-    }
+    check_budget(args.budget_s)?;
     if args
         .require_coverage
         .is_some_and(|c| !(0.0..=1.0).contains(&c))

@@ -27,7 +27,7 @@ use std::collections::{HashMap, HashSet, VecDeque};
 
 use glam::{IVec3, Vec3};
 use serde::{Deserialize, Serialize};
-use voxmap::VoxelMap;
+use voxmap::{FACE_NEIGHBOURS, VoxelMap};
 
 use crate::graph::PointIndex;
 
@@ -147,15 +147,6 @@ pub struct FrontierSearchStats {
     pub nodes: usize,
 }
 
-const FACES: [IVec3; 6] = [
-    IVec3::X,
-    IVec3::NEG_X,
-    IVec3::Y,
-    IVec3::NEG_Y,
-    IVec3::Z,
-    IVec3::NEG_Z,
-];
-
 /// Live frontier clusters of at least `min` voxels, each a sorted voxel list, in order of
 /// their smallest voxel.
 pub fn live_clusters(
@@ -269,7 +260,7 @@ pub fn best_target(
         if open == 0 || stats.nodes >= c.max_nodes {
             break;
         }
-        for f in FACES {
+        for f in FACE_NEIGHBOURS {
             let m = n + f;
             if steps.contains_key(&m) || !free(m, &mut usable) {
                 continue;

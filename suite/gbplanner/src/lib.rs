@@ -554,6 +554,18 @@ impl GbPlanner {
         found
     }
 
+    /// Adds `points` to the global graph as a chain from vertex `from` (a path about to be
+    /// flown, checked free when planned); returns the chain's last vertex.
+    fn chain_into_global(&mut self, from: u32, points: &[Vec3]) -> u32 {
+        let mut prev = from;
+        for p in points {
+            let g = self.global.add(*p, false, 0.0);
+            self.global.connect(prev, g);
+            prev = g;
+        }
+        prev
+    }
+
     fn finish(&mut self, t: IterationTiming, t_start: Instant, kind: PlanKind) {
         let mut t = t;
         t.total_s = t_start.elapsed().as_secs_f64();
@@ -774,13 +786,7 @@ impl Planner for GbPlanner {
             if (finished || local_path.is_none())
                 && let Some(target) = self.map_frontier_target(root, &levels, &mut t)
             {
-                let mut prev = root_global;
-                for p in &target.path[1..] {
-                    let g = self.global.add(*p, false, 0.0);
-                    self.global.connect(prev, g);
-                    prev = g;
-                }
-                self.last_end = Some(prev);
+                self.last_end = Some(self.chain_into_global(root_global, &target.path[1..]));
                 let path = Self::waypoints(&target.path, obs.pose.yaw_rad);
                 self.finish(t, t_start, PlanKind::MapFrontier);
                 return Ok(Plan {
@@ -817,13 +823,7 @@ impl Planner for GbPlanner {
 
         // 6. Fly the local best; its vertices join the global graph.
         let pts = local_path.unwrap_or_default();
-        let mut prev = root_global;
-        for p in &pts[1..] {
-            let g = self.global.add(*p, false, 0.0);
-            self.global.connect(prev, g);
-            prev = g;
-        }
-        self.last_end = Some(prev);
+        self.last_end = Some(self.chain_into_global(root_global, &pts[1..]));
         let path = Self::waypoints(&pts, obs.pose.yaw_rad);
         let kind = if backward {
             PlanKind::LocalBackward

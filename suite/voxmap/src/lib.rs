@@ -23,4 +23,4 @@ pub use config::{MapConfig, MapError};
 pub use dda::{Dda, dda};
 pub use dense::DenseGrid;
 pub use hash::{FastHasher, FastHasherBuilder};
-pub use map::{BLOCK_VOXELS, RayCounts, VoxelMap, VoxelState};
+pub use map::{BLOCK_VOXELS, FACE_NEIGHBOURS, RayCounts, VoxelMap, VoxelState};

@@ -24,6 +24,16 @@ pub(crate) const FREE: u8 = 1;
 pub(crate) const OCC_MARGIN: u8 = 2;
 pub(crate) const OCC_HIT: u8 = 3;
 
+/// The six face neighbours of a voxel, as index offsets.
+pub const FACE_NEIGHBOURS: [IVec3; 6] = [
+    IVec3::X,
+    IVec3::NEG_X,
+    IVec3::Y,
+    IVec3::NEG_Y,
+    IVec3::Z,
+    IVec3::NEG_Z,
+];
+
 /// One block: voxel `(x, y, z)` (local, 0..16) at `x + 16 y + 256 z`.
 pub(crate) type Block = [u8; BLOCK_LEN];
 
@@ -420,14 +430,6 @@ impl VoxelMap {
     /// Frontier voxels: free voxels with at least one unknown face neighbour (the boundary
     /// between mapped free space and the unobserved), sorted by (x, y, z).
     pub fn frontier_voxels(&self) -> Vec<IVec3> {
-        const FACES: [IVec3; 6] = [
-            IVec3::X,
-            IVec3::NEG_X,
-            IVec3::Y,
-            IVec3::NEG_Y,
-            IVec3::Z,
-            IVec3::NEG_Z,
-        ];
         let mut out = Vec::new();
         for (key, block) in &self.blocks {
             let base = *key * BLOCK_VOXELS;
@@ -441,7 +443,7 @@ impl VoxelMap {
                     (i >> BLOCK_SHIFT) & BLOCK_MASK,
                     i >> (2 * BLOCK_SHIFT),
                 );
-                let unknown_face = FACES.iter().any(|f| {
+                let unknown_face = FACE_NEIGHBOURS.iter().any(|f| {
                     let n = l + *f;
                     if n.cmpge(IVec3::ZERO).all() && n.cmplt(IVec3::splat(BLOCK_VOXELS)).all() {
                         block[local_index(n)] == UNKNOWN
