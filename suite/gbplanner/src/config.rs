@@ -443,6 +443,12 @@ impl GbConfig {
                     "plus frontiers.view_radius_m must stay below frontiers.retire_radius_m",
                 ));
             }
+            if !(f.root_recovery_m >= 0.0 && f.root_recovery_m <= f.view_radius_m) {
+                return Err(invalid(
+                    "frontiers.root_recovery_m",
+                    "must be >= 0 and at most frontiers.view_radius_m (a recovery move is a step, not a flight)",
+                ));
+            }
         }
         self.map.validate()?;
         Ok(())

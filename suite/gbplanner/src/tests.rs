@@ -130,6 +130,16 @@ fn bad_configurations_are_rejected_at_construction() {
         (
             GbConfig {
                 frontiers: FrontierConfig {
+                    root_recovery_m: 2.0,
+                    ..FrontierConfig::default()
+                },
+                ..GbConfig::default()
+            },
+            "frontiers.root_recovery_m",
+        ),
+        (
+            GbConfig {
+                frontiers: FrontierConfig {
                     max_nodes: 0,
                     ..FrontierConfig::default()
                 },
@@ -596,10 +606,27 @@ fn the_far_leg_of_a_corner_beyond_the_gain_rays_is_explored() {
 }
 
 #[test]
-#[ignore = "known failure, open: with seed 3 the planner still reports done before the third leg"]
 fn the_far_leg_of_a_corner_is_explored_with_seed_3() {
+    // With seed 3 the vehicle stops 27 m up the second leg with its box in the occupied
+    // margin of the wall: no local graph has a root there, and before `root_recovery_m` the
+    // frontier search had no start either, so `done` fired 0 m into the third leg.
     let (_, fixed) = corner_missions(3);
     assert!(fixed.0 > 30.0, "only {:.1} m into the third leg", fixed.0);
+    assert_eq!(fixed.1, Some(true), "did not finish");
+    let no_recovery = GbConfig {
+        frontiers: FrontierConfig {
+            root_recovery_m: 0.0,
+            ..FrontierConfig::default()
+        },
+        ..GbConfig::default()
+    };
+    let pose = sim::Pose::new(DVec3::new(20.0, 0.0, 0.0), 0.0);
+    let into_third = |q: Vec3| if q.y > 35.0 { 40.0 - q.x } else { 0.0 };
+    let (reach, end) = mission(&corner_world(), no_recovery, 3, pose, 80, into_third);
+    assert!(
+        reach < 1.0 && end == Some(true),
+        "without recovery: {reach:.1} m into the third leg, {end:?}"
+    );
 }
 
 /// The corner world's mission from the middle of the first leg, gain-only frontiers and
