@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use sim::{ComputeCharge, EpisodeConfig, EpisodeSetup, Observation, Planner, Recorder, Scan};
+use planning::{Observation, Planner, Scan};
+use sim::{ComputeCharge, EpisodeConfig, EpisodeSetup, Recorder};
 
 /// Mission time flown before the snapshot [s].
 const SNAPSHOT_MISSION_S: f64 = 300.0;
@@ -26,7 +27,7 @@ impl Recorder for LastScans {
 fn gb_mine(c: &mut Criterion) {
     let file = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/eval/mine.yaml");
     let scenario = scenario::load(&file).unwrap();
-    let world = sim::World::from_scenario(&scenario, &sim::RobotBox::default()).unwrap();
+    let world = world::World::from_scenario(&scenario, &world::RobotBox::default()).unwrap();
     let mut planner =
         gbplanner::GbPlanner::new(gbplanner::GbConfig::default(), scenario.seed).unwrap();
     let config = EpisodeConfig {

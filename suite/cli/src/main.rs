@@ -55,8 +55,8 @@ fn is_bad_input(e: &anyhow::Error) -> bool {
         c.is::<scenario::ScenarioError>()
             || c.is::<BadInput>()
             || matches!(
-                c.downcast_ref::<sim::world::WorldError>(),
-                Some(sim::world::WorldError::Scenario(_))
+                c.downcast_ref::<world::WorldError>(),
+                Some(world::WorldError::Scenario(_))
             )
     })
 }
@@ -90,9 +90,9 @@ fn main() -> ExitCode {
 }
 
 /// Loads a scenario and builds its world (which checks the start pose).
-pub fn load_world(file: &std::path::Path) -> anyhow::Result<(scenario::Scenario, sim::World)> {
+pub fn load_world(file: &std::path::Path) -> anyhow::Result<(scenario::Scenario, world::World)> {
     let scenario = scenario::load(file)?;
-    let world = sim::World::from_scenario(&scenario, &sim::RobotBox::default())?;
+    let world = world::World::from_scenario(&scenario, &world::RobotBox::default())?;
     Ok((scenario, world))
 }
 

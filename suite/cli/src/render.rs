@@ -5,8 +5,8 @@ use std::path::Path;
 
 use anyhow::Context;
 use plotters::prelude::*;
-use sim::Coverage;
-use sim::coverage::Projection;
+use world::Coverage;
+use world::coverage::Projection;
 
 /// Registers the bundled DejaVu font once, so figures need no system fonts.
 pub fn register_font() {

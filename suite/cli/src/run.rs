@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use sim::{
-    ComputeCharge, EpisodeConfig, EpisodeResult, EpisodeSetup, McapOptions, McapRecorder, Planner,
-};
+use mcaplog::{McapOptions, McapRecorder};
+use planning::Planner;
+use sim::{ComputeCharge, EpisodeConfig, EpisodeResult, EpisodeSetup};
 
 use crate::BadInput;
 

@@ -163,7 +163,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
         args.model.as_deref(),
         &args.backend,
     )?;
-    let mut worlds: Vec<(scenario::Scenario, sim::World)> = Vec::new();
+    let mut worlds: Vec<(scenario::Scenario, world::World)> = Vec::new();
     for file in &args.scenarios {
         let (scenario, world) = crate::load_world(file)?;
         if let Some((other, _)) = worlds.iter().find(|(s, _)| s.name == scenario.name) {

@@ -9,8 +9,8 @@
 //! the honest floor under the other planners, not a strawman.
 
 use glam::{DVec3, Vec3};
+use planning::{Observation, Plan, PlanError, Planner, Pose, Waypoint, wrap_angle};
 use serde::{Deserialize, Serialize};
-use sim::{Observation, Plan, PlanError, Planner, Pose, Waypoint, wrap_angle};
 
 /// Parameters of the follow-the-gap planner.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -228,7 +228,7 @@ mod tests {
     use std::sync::Arc;
 
     use super::*;
-    use sim::Scan;
+    use planning::Scan;
 
     /// Points of a straight corridor along body +x (and -x), walls at y = +-2, floor/ceiling
     /// at z = -1.5 / +1.5, closed at x = `end_m` ahead and x = -`back_m` behind.

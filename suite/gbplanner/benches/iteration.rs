@@ -8,9 +8,9 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use gbplanner::synthetic::TubeWorld;
 use gbplanner::{GbConfig, GbPlanner};
 use glam::{DVec3, Vec3};
-use sim::{Observation, Planner, Pose};
+use planning::{Observation, Planner, Pose};
 
-fn mid_mission() -> (GbPlanner, Pose, Vec<Arc<sim::Scan>>) {
+fn mid_mission() -> (GbPlanner, Pose, Vec<Arc<planning::Scan>>) {
     // A main tunnel, a side branch and a slanted branch, radius 2.5 m.
     let world = TubeWorld {
         segments: vec![

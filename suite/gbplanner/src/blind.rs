@@ -18,7 +18,7 @@
 use std::f32::consts::TAU;
 
 use glam::{IVec3, Vec3};
-use sim::Scan;
+use planning::Scan;
 use voxmap::{VoxelMap, VoxelState};
 
 /// Azimuth sectors of the collar.
@@ -132,7 +132,7 @@ pub fn clear_collar(map: &mut VoxelMap, scan: &Scan, radius_m: f32, band_m: f32)
 mod tests {
     use super::*;
     use crate::synthetic::TubeWorld;
-    use sim::Pose;
+    use planning::Pose;
     use voxmap::MapConfig;
 
     fn scanned(world: &TubeWorld, pose: Pose) -> (VoxelMap, Scan) {

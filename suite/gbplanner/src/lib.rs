@@ -51,11 +51,11 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use glam::{DVec3, IVec3, Vec3};
+use planning::DebugView;
+use planning::{CandidatePath, Observation, Plan, PlanError, Planner, Scan, Waypoint, wrap_angle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use sim::planner::DebugView;
-use sim::{CandidatePath, Observation, Plan, PlanError, Planner, Scan, Waypoint, wrap_angle};
 use voxmap::{VoxelMap, VoxelState};
 
 pub use collision::{CollisionGrid, FreeSpace};

@@ -46,7 +46,7 @@ pub struct ScoredPath {
 
 /// Wraps an angle to (-pi, pi].
 pub fn wrap(a: f64) -> f64 {
-    sim::wrap_angle(a)
+    planning::wrap_angle(a)
 }
 
 /// Polyline length [m].

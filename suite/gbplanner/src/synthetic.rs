@@ -2,7 +2,7 @@
 //! tests and benchmarks, so they need neither meshes nor the scenario crate.
 
 use glam::Vec3;
-use sim::{Pose, Scan};
+use planning::{Pose, Scan};
 
 /// A union of capsules (segments swept by a sphere): tunnels with rounded dead ends.
 #[derive(Debug, Clone)]

@@ -6,7 +6,7 @@ use crate::synthetic::TubeWorld;
 use std::sync::Arc;
 use voxmap::MapConfig;
 
-fn obs<'a>(pose: sim::Pose, scans: &'a [Arc<Scan>]) -> Observation<'a> {
+fn obs<'a>(pose: planning::Pose, scans: &'a [Arc<Scan>]) -> Observation<'a> {
     Observation {
         time_s: 0.0,
         pose,
@@ -16,18 +16,18 @@ fn obs<'a>(pose: sim::Pose, scans: &'a [Arc<Scan>]) -> Observation<'a> {
 }
 
 /// Flies a plan: scans every metre along it, returns the final pose.
-fn fly(p: &mut GbPlanner, world: &TubeWorld, plan: &Plan, az: usize) -> sim::Pose {
+fn fly(p: &mut GbPlanner, world: &TubeWorld, plan: &Plan, az: usize) -> planning::Pose {
     // A path of one waypoint leaves the robot where it is (its first waypoint).
     let mut last = plan
         .path
         .first()
-        .map(|w| sim::Pose::new(w.position_m, w.yaw_rad))
+        .map(|w| planning::Pose::new(w.position_m, w.yaw_rad))
         .unwrap_or_default();
     for w in plan.path.windows(2) {
         let (a, b) = (w[0].position_m, w[1].position_m);
         let n = (a.distance(b).ceil() as usize).max(1);
         for i in 1..=n {
-            let pose = sim::Pose::new(a.lerp(b, i as f64 / n as f64), w[1].yaw_rad);
+            let pose = planning::Pose::new(a.lerp(b, i as f64 / n as f64), w[1].yaw_rad);
             p.observe(&world.sweep(pose, az, 0.0));
             last = pose;
         }
@@ -254,7 +254,7 @@ fn straight_tube() -> TubeWorld {
     }
 }
 
-fn start(p: &mut GbPlanner, world: &TubeWorld, pose: sim::Pose) -> Vec<Arc<Scan>> {
+fn start(p: &mut GbPlanner, world: &TubeWorld, pose: planning::Pose) -> Vec<Arc<Scan>> {
     let scan = Arc::new(world.sweep(pose, 600, 0.0));
     p.observe(&scan);
     vec![scan]
@@ -263,7 +263,7 @@ fn start(p: &mut GbPlanner, world: &TubeWorld, pose: sim::Pose) -> Vec<Arc<Scan>
 #[test]
 fn first_plan_heads_into_the_unknown_along_the_tube() {
     let world = straight_tube();
-    let pose = sim::Pose::new(DVec3::new(4.0, 0.0, 0.0), 0.0);
+    let pose = planning::Pose::new(DVec3::new(4.0, 0.0, 0.0), 0.0);
     let mut p = GbPlanner::new(GbConfig::default(), 11).unwrap();
     let scans = start(&mut p, &world, pose);
     let plan = p.plan(&obs(pose, &scans)).unwrap();
@@ -292,7 +292,7 @@ fn first_plan_heads_into_the_unknown_along_the_tube() {
 #[test]
 fn the_same_seed_gives_the_same_plan() {
     let world = straight_tube();
-    let pose = sim::Pose::new(DVec3::new(4.0, 0.0, 0.0), 0.0);
+    let pose = planning::Pose::new(DVec3::new(4.0, 0.0, 0.0), 0.0);
     let run = |seed| {
         let mut p = GbPlanner::new(GbConfig::default(), seed).unwrap();
         let scans = start(&mut p, &world, pose);
@@ -322,7 +322,7 @@ fn a_closed_tunnel_is_explored_and_reported_done() {
         segments: vec![(Vec3::ZERO, Vec3::new(14.0, 0.0, 0.0))],
         radius_m: 2.0,
     };
-    let mut pose = sim::Pose::new(DVec3::new(2.0, 0.0, 0.0), 0.0);
+    let mut pose = planning::Pose::new(DVec3::new(2.0, 0.0, 0.0), 0.0);
     let mut p = GbPlanner::new(GbConfig::default(), 3).unwrap();
     let mut scans = start(&mut p, &world, pose);
     let mut done = false;
@@ -363,7 +363,7 @@ fn hidden_branches_are_both_explored_and_the_mission_finishes() {
         ],
         radius_m: 2.5,
     };
-    let mut pose = sim::Pose::new(DVec3::new(2.0, 0.0, 0.0), 0.0);
+    let mut pose = planning::Pose::new(DVec3::new(2.0, 0.0, 0.0), 0.0);
     let mut p = GbPlanner::new(GbConfig::default(), 9).unwrap();
     let mut scans = start(&mut p, &world, pose);
     let (mut up, mut down, mut globals, mut done) = (false, false, 0, false);
@@ -405,7 +405,7 @@ fn a_long_straight_tunnel_is_not_done_before_its_far_end() {
         segments: vec![(Vec3::ZERO, Vec3::new(80.0, 0.0, 0.0))],
         radius_m: 2.0,
     };
-    let mut pose = sim::Pose::new(DVec3::new(4.0, 0.0, 0.0), 0.0);
+    let mut pose = planning::Pose::new(DVec3::new(4.0, 0.0, 0.0), 0.0);
     let mut p = GbPlanner::new(GbConfig::default(), 4).unwrap();
     let mut scans = start(&mut p, &world, pose);
     let mut max_x = pose.position_m.x;
@@ -461,7 +461,7 @@ fn ramp_world() -> (TubeWorld, Vec3, Vec3) {
 /// done.
 fn ramp_mission(config: GbConfig, seed: u64) -> (f64, bool) {
     let (world, head, drift) = ramp_world();
-    let mut pose = sim::Pose::new(DVec3::new(3.0, 0.0, 0.0), 0.0);
+    let mut pose = planning::Pose::new(DVec3::new(3.0, 0.0, 0.0), 0.0);
     let mut p = GbPlanner::new(config, seed).unwrap();
     let mut scans = start(&mut p, &world, pose);
     let mut along: f64 = 0.0;
@@ -517,7 +517,7 @@ fn samples_stay_inside_the_slope_wedge() {
     let mut p = GbPlanner::new(c.clone(), 2).unwrap();
     // On the ramp, 2 m above its foot.
     let a = 60f64.to_radians();
-    let pose = sim::Pose::new(DVec3::new(20.0 + 11.2 * a.cos(), 11.2 * a.sin(), 2.0), a);
+    let pose = planning::Pose::new(DVec3::new(20.0 + 11.2 * a.cos(), 11.2 * a.sin(), 2.0), a);
     let scans = start(&mut p, &world, pose);
     let _ = p.plan(&obs(pose, &scans)).unwrap();
     let g = p.last_graph.as_ref().unwrap();
@@ -557,7 +557,7 @@ fn mission(
     world: &TubeWorld,
     config: GbConfig,
     seed: u64,
-    mut pose: sim::Pose,
+    mut pose: planning::Pose,
     rounds: usize,
     reach: impl Fn(Vec3) -> f32,
 ) -> (f32, Option<bool>) {
@@ -620,7 +620,7 @@ fn the_far_leg_of_a_corner_is_explored_with_seed_3() {
         },
         ..GbConfig::default()
     };
-    let pose = sim::Pose::new(DVec3::new(20.0, 0.0, 0.0), 0.0);
+    let pose = planning::Pose::new(DVec3::new(20.0, 0.0, 0.0), 0.0);
     let into_third = |q: Vec3| if q.y > 35.0 { 40.0 - q.x } else { 0.0 };
     let (reach, end) = mission(&corner_world(), no_recovery, 3, pose, 80, into_third);
     assert!(
@@ -634,7 +634,7 @@ fn the_far_leg_of_a_corner_is_explored_with_seed_3() {
 #[allow(clippy::type_complexity)]
 fn corner_missions(seed: u64) -> ((f32, Option<bool>), (f32, Option<bool>)) {
     let world = corner_world();
-    let pose = sim::Pose::new(DVec3::new(20.0, 0.0, 0.0), 0.0);
+    let pose = planning::Pose::new(DVec3::new(20.0, 0.0, 0.0), 0.0);
     let into_third = |q: Vec3| if q.y > 35.0 { 40.0 - q.x } else { 0.0 };
     let gain_only = GbConfig {
         frontiers: FrontierConfig {
@@ -658,7 +658,7 @@ fn a_start_where_no_box_can_leave_the_root_plans_through_the_blind_collar() {
         segments: vec![(Vec3::ZERO, Vec3::new(40.0, 0.0, 0.0))],
         radius_m: 2.0,
     };
-    let pose = sim::Pose::new(DVec3::new(10.0, 0.0, 0.1), 0.0);
+    let pose = planning::Pose::new(DVec3::new(10.0, 0.0, 0.1), 0.0);
     let first = |collar_m: f32| {
         let mut p = GbPlanner::new(
             GbConfig {

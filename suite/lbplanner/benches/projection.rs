@@ -10,15 +10,21 @@ use std::sync::Arc;
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::{DVec3, Vec3};
 use lbplanner::{Projector, RangeImageConfig, Window, choose};
-use sim::{Lidar, LidarConfig, Pose, Scan};
+use planning::{Pose, Scan};
 
 /// A scan from inside a straight tubular tunnel (radius 2.5 m along body x, end walls at
 /// +-40 m): every ray returns, as underground.
 fn tunnel_scan(pose: Pose, stamp_s: f64) -> Scan {
-    let lidar = Lidar::new(LidarConfig::default()).unwrap();
-    let points_body: Vec<Vec3> = lidar
-        .directions_body()
-        .iter()
+    // VLP-16 ray directions, azimuth-major: 1800 azimuth steps x 16 channels, -15..+15 deg
+    // (the bench stays off the simulator; planner crates never depend on it).
+    let dirs = (0..1800).flat_map(|a| {
+        let az = std::f64::consts::TAU * f64::from(a) / 1800.0;
+        (0..16).map(move |ch| {
+            let el = (-15.0 + 2.0 * f64::from(ch)).to_radians();
+            DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()).as_vec3()
+        })
+    });
+    let points_body: Vec<Vec3> = dirs
         .map(|d| {
             let radial = (d.y * d.y + d.z * d.z).sqrt();
             let to_wall = if radial > 0.0 { 2.5 / radial } else { f32::MAX };
@@ -27,7 +33,7 @@ fn tunnel_scan(pose: Pose, stamp_s: f64) -> Scan {
             } else {
                 f32::MAX
             };
-            *d * to_wall.min(to_end)
+            d * to_wall.min(to_end)
         })
         .collect();
     assert_eq!(points_body.len(), 28_800);

@@ -6,13 +6,13 @@
 //! +-90 deg axes count as forward despite rounding). The best forward octant is taken unless its
 //! score is below the threshold; then the best backward one. Score ties go to the octant whose
 //! axis is nearest the last direction, then to the lower index. Non-finite scores, offsets,
-//! last direction or threshold are an error ([`sim::PlanError::Internal`] at the planner
+//! last direction or threshold are an error ([`planning::PlanError::Internal`] at the planner
 //! level), never a path.
 
 use std::f64::consts::FRAC_PI_2;
 
 use glam::DVec3;
-use sim::{PlanError, Pose, Waypoint, wrap_angle};
+use planning::{PlanError, Pose, Waypoint, wrap_angle};
 
 use crate::labels::{OCTANTS, Octant};
 

@@ -14,8 +14,8 @@ use std::cmp::Ordering;
 use std::f64::consts::{FRAC_PI_4, FRAC_PI_8, TAU};
 
 use glam::DVec3;
+use planning::{CandidatePath, Pose, Waypoint, wrap_angle};
 use serde::{Deserialize, Serialize};
-use sim::{CandidatePath, Pose, Waypoint, wrap_angle};
 
 use crate::range_image::{RangeImage, WINDOW_LEN};
 

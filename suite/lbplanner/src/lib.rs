@@ -5,7 +5,7 @@
 //! # Conventions (one place for all of them)
 //!
 //! **Frame.** Everything a policy sees is in the *current* gravity-aligned body frame
-//! ([`sim::Pose`]): x forward, y left, z up. Older scans are re-expressed in it
+//! ([`planning::Pose`]): x forward, y left, z up. Older scans are re-expressed in it
 //! (`scan.pose.world_from_body`, then `current.body_from_world`).
 //!
 //! **Azimuth** `a` is counter-clockwise (left positive) from body +x, in `[-pi, pi)`; the

@@ -1,4 +1,4 @@
-//! The LBPlanner as a [`sim::Planner`]: the last three scans → range images → the ONNX policy →
+//! The LBPlanner as a [`planning::Planner`]: the last three scans → range images → the ONNX policy →
 //! the octant choice → a 2 m path. No map, no collision check, no memory beyond the last
 //! chosen direction (as in the paper).
 
@@ -6,8 +6,8 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
+use planning::{Observation, Plan, PlanError, Planner, wrap_angle};
 use serde::{Deserialize, Serialize};
-use sim::{Observation, Plan, PlanError, Planner, wrap_angle};
 
 use crate::choice::{choose, path_2m};
 use crate::policy::{Backend, COLS, INPUT_LEN, ModelError, OnnxPolicy, ROWS};

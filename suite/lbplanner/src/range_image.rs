@@ -22,8 +22,8 @@ use std::f64::consts::{PI, TAU};
 use std::sync::Arc;
 
 use glam::Vec3;
+use planning::{Pose, Scan, wrap_angle};
 use serde::{Deserialize, Serialize};
-use sim::{Pose, Scan, wrap_angle};
 
 use crate::fast_atan::{atan_unit_pair, unfold};
 

@@ -16,8 +16,9 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use lbplanner::policy::{INPUT_LEN, INPUT_SHAPE};
 use lbplanner::{Backend, LbConfig, LbPlanner, OnnxPolicy};
-use sim::{Lidar, LidarConfig, Observation, Planner, Pose, RobotBox, World};
+use planning::{Observation, Planner, Pose};
 use tract_onnx::prelude::*;
+use world::{Lidar, LidarConfig, RobotBox, World};
 
 fn backend() -> (Backend, &'static str) {
     match std::env::var("ORT_DYLIB_PATH") {

@@ -12,18 +12,17 @@ use std::time::Instant;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use crate::coverage::Coverage;
-use crate::frames::Pose;
-use crate::lidar::{Lidar, LidarConfig, LidarConfigError, Scan};
-use crate::mpc::{MpcConfig, MpcError, PathTracker};
-use crate::planner::{Observation, Plan, PlanError, Planner};
+use planning::{Observation, Plan, PlanError, Planner, Pose, Scan};
+use vehicle::{
+    MpcConfig, MpcError, PathTracker, Quadrotor, QuadrotorLimits, VehicleError, VehicleState,
+};
+use world::{Coverage, Lidar, LidarConfig, LidarConfigError, RobotBox, World};
+
 use crate::record::{RecordError, Recorder};
 use crate::result::{
     EpisodeResult, IterationRecord, Provenance, ScenarioInfo, Termination, TimeStats, VolumeSample,
     exploration_rates,
 };
-use crate::vehicle::{Quadrotor, QuadrotorLimits, VehicleError, VehicleState};
-use crate::world::{RobotBox, World};
 
 /// How the wall time of `plan()` is charged to mission time (the robot hovers meanwhile).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]

@@ -3,9 +3,7 @@
 
 use scenario::SurfaceMesh;
 
-use crate::frames::Pose;
-use crate::lidar::Scan;
-use crate::planner::{DebugView, Plan};
+use planning::{DebugView, Plan, Pose, Scan};
 
 /// Why a recorder could not record (the episode stops: lost data is an error).
 #[derive(Debug, thiserror::Error)]

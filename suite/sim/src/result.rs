@@ -6,7 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::episode::EpisodeConfig;
-use crate::frames::Pose;
+use planning::Pose;
 
 /// Version of the `episode.json` layout; bump on any incompatible change.
 pub const SCHEMA_VERSION: u32 = 1;

@@ -8,7 +8,7 @@ use glam::{DVec3, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::frames::{Pose, Waypoint};
-use crate::lidar::Scan;
+use crate::scan::Scan;
 
 /// Everything a planner may know at a planning call.
 #[derive(Debug, Clone)]

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
-use sim::{Coverage, Lidar, LidarConfig, Pose, RobotBox, World};
+use planning::Pose;
+use world::{Coverage, Lidar, LidarConfig, RobotBox, World};
 
 fn world(name: &str) -> (World, Pose) {
     let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -24,7 +25,7 @@ fn world(name: &str) -> (World, Pose) {
 /// parry3d's TriMesh as the caster, for the same-run comparison with the default wide BVH.
 struct Parry<'a>(&'a World);
 
-impl sim::RayCaster for Parry<'_> {
+impl world::RayCaster for Parry<'_> {
     fn cast(&self, origin: glam::Vec3, dir: glam::Vec3, max_m: f32) -> Option<f32> {
         self.0.cast_parry(origin, dir, max_m)
     }

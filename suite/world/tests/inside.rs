@@ -6,7 +6,8 @@
 use std::path::PathBuf;
 
 use glam::DVec3;
-use sim::{Pose, RobotBox, World};
+use planning::Pose;
+use world::{RobotBox, World};
 
 #[test]
 fn inside_test_is_stable_where_one_ray_grazed_an_edge() {

@@ -15,13 +15,13 @@
 //! `A` are built once at construction; each solve changes only the linear cost term (the
 //! reference) and the first dynamics rows of `b` (the current position and velocity).
 
-use crate::frames::{Waypoint, wrap_angle};
-use crate::vehicle::{Command, LimitsError, QuadrotorLimits, VehicleState};
+use crate::quadrotor::{Command, LimitsError, QuadrotorLimits, VehicleState};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
 };
 use glam::DVec3;
+use planning::{Waypoint, wrap_angle};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -651,7 +651,7 @@ impl PathTracker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vehicle::Quadrotor;
+    use crate::quadrotor::Quadrotor;
     use std::time::Instant;
 
     const PHYSICS_DT_S: f64 = 0.01;

@@ -1,4 +1,4 @@
-//! The simulated LiDAR (VLP-16 / Puck LITE geometry) and the `Scan` it produces.
+//! The simulated LiDAR (VLP-16 / Puck LITE geometry), producing `planning::Scan`s.
 //! Rays are cast against the world mesh; points are returned in the body frame with the pose.
 
 use glam::{DVec3, Vec3};
@@ -7,7 +7,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::frames::Pose;
+use planning::{Pose, Scan};
+
 use crate::world::RayCaster;
 
 /// LiDAR geometry and noise. Defaults: Velodyne VLP-16 / Puck LITE as in the paper.
@@ -48,19 +49,6 @@ impl Default for LidarConfig {
 #[derive(Debug, thiserror::Error)]
 #[error("lidar configuration: {0}")]
 pub struct LidarConfigError(String);
-
-/// One LiDAR sweep: returns in the body frame, with the pose they were taken from.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Scan {
-    /// Mission time of the sweep [s].
-    pub stamp_s: f64,
-    /// `world_from_body` at the sweep (the sensor sits at the body origin).
-    pub pose: Pose,
-    /// Returns in the body frame [m]; rays without a return within range give no point.
-    pub points_body: Vec<Vec3>,
-    /// The sensor's maximum range [m].
-    pub max_range_m: f32,
-}
 
 /// The sensor: precomputed unit ray directions in the body frame, azimuth-major (all
 /// channels of one azimuth are consecutive, which keeps neighbouring rays coherent).

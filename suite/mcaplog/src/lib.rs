@@ -10,10 +10,8 @@ use scenario::SurfaceMesh;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-use crate::frames::{Pose, Waypoint};
-use crate::lidar::Scan;
-use crate::planner::{DebugView, Plan};
-use crate::record::{RecordError, Recorder};
+use planning::{DebugView, Plan, Pose, Scan, Waypoint};
+use sim::{RecordError, Recorder};
 
 /// Topic of the robot's pose (`foxglove.PoseInFrame`).
 pub const TOPIC_POSE: &str = "/robot/pose";
@@ -861,8 +859,8 @@ fn scene_update_schema() -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::CandidatePath;
     use glam::{DVec3, Vec3};
+    use planning::CandidatePath;
 
     fn base64_decode(text: &str) -> Vec<u8> {
         let value = |c: u8| match c {

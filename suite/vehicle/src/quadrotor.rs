@@ -1,8 +1,8 @@
 //! Quadrotor model: translational dynamics with tilt, vertical-thrust, speed and yaw-rate limits.
 //! Attitude dynamics are a first-order lag of the achieved acceleration; stepping is deterministic.
 
-use crate::frames::{Pose, wrap_angle};
 use glam::DVec3;
+use planning::{Pose, wrap_angle};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 

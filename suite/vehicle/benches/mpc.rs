@@ -3,10 +3,10 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
-use sim::frames::Waypoint;
-use sim::mpc::{MpcConfig, PathTracker};
-use sim::vehicle::{QuadrotorLimits, VehicleState};
+use planning::Waypoint;
 use std::hint::black_box;
+use vehicle::{MpcConfig, PathTracker};
+use vehicle::{QuadrotorLimits, VehicleState};
 
 fn mpc_solve(c: &mut Criterion) {
     let limits = QuadrotorLimits::default();

@@ -9,7 +9,7 @@ use scenario::{Scenario, ScenarioError, SurfaceMesh};
 use serde::{Deserialize, Serialize};
 
 use crate::bvh::BvhCaster;
-use crate::frames::Pose;
+use planning::Pose;
 
 /// Anything that can answer "how far along this ray is the first surface?".
 ///
