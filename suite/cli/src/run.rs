@@ -109,8 +109,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         &args.backend,
     )?;
     let (mut planner, planner_config, model_hash) = spec.build(seed)?;
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let provenance = sim::Provenance::detect(&repo);
+    let provenance = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
     let out = args.out.clone().unwrap_or_else(|| {
         let date = provenance
             .started_utc
@@ -186,7 +185,7 @@ struct LbSpec {
     config: lbplanner::LbConfig,
     bytes: Vec<u8>,
     path: PathBuf,
-    backend: String,
+    backend: lbplanner::Backend,
     hash: String,
 }
 
@@ -201,6 +200,9 @@ impl PlannerSpec {
     ) -> anyhow::Result<Self> {
         if model.is_some() && kind != PlannerKind::Lb {
             return Err(BadInput("--model is only used with --planner lb".into()).into());
+        }
+        if backend != "tract" && kind != PlannerKind::Lb {
+            return Err(BadInput("--backend is only used with --planner lb".into()).into());
         }
         let mut spec = PlannerSpec {
             kind,
@@ -223,7 +225,7 @@ impl PlannerSpec {
                     hash: blake3::hash(&bytes).to_hex().to_string(),
                     bytes,
                     path: path.to_path_buf(),
-                    backend: backend.to_string(),
+                    backend: parse_backend(backend)?,
                 });
             }
         }
@@ -263,7 +265,7 @@ impl PlannerSpec {
             ),
             (PlannerKind::Lb, Some(lb)) => {
                 let policy =
-                    lbplanner::OnnxPolicy::from_bytes(&lb.bytes, &lb.path, backend(&lb.backend))
+                    lbplanner::OnnxPolicy::from_bytes(&lb.bytes, &lb.path, lb.backend.clone())
                         .map_err(|e| BadInput(e.to_string()))?;
                 let planner = lbplanner::LbPlanner::with_policy(lb.config.clone(), policy)
                     .map_err(|e| BadInput(e.to_string()))?;
@@ -280,11 +282,20 @@ impl PlannerSpec {
     }
 }
 
-/// The inference backend a `--backend` flag names.
-pub fn backend(flag: &str) -> lbplanner::Backend {
-    match flag {
-        "tract" => lbplanner::Backend::Tract,
-        lib => lbplanner::Backend::OnnxRuntime(PathBuf::from(lib)),
+/// The inference backend a `--backend` flag names: `tract`, or an existing shared library
+/// file (ONNX Runtime); anything else is refused here rather than failing to load later.
+pub fn parse_backend(flag: &str) -> Result<lbplanner::Backend, BadInput> {
+    if flag == "tract" {
+        return Ok(lbplanner::Backend::Tract);
+    }
+    let lib = PathBuf::from(flag);
+    if lib.is_file() {
+        Ok(lbplanner::Backend::OnnxRuntime(lib))
+    } else {
+        Err(BadInput(format!(
+            "--backend must be `tract` or the path of a libonnxruntime shared library; \
+             `{flag}` is neither (no such file)"
+        )))
     }
 }
 

@@ -177,8 +177,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
         }
         worlds.push((scenario, world));
     }
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let provenance = sim::Provenance::detect(&repo);
+    let provenance = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
     let out = args.out.clone().unwrap_or_else(|| {
         let date = provenance.started_utc.get(..10).unwrap_or("undated");
         PathBuf::from("results").join(format!("{date}-{}-sweep-{}", provenance.host, spec.name()))

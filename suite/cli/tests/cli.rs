@@ -107,7 +107,16 @@ fn gap_in_the_t_world_explores_without_collision_and_logs() {
             .windows(2)
             .all(|w| w[1]["explored_volume_m3"].as_f64() >= w[0]["explored_volume_m3"].as_f64())
     );
-    assert!(e["provenance"]["commit"].is_string() && e["config"]["lidar"]["channels"] == 16);
+    assert!(e["config"]["lidar"]["channels"] == 16);
+    // The commit is the one the binary was built from (recorded by build.rs), not read at
+    // run time from whatever the checkout holds.
+    assert_eq!(e["provenance"]["commit"], env!("TUNNELBENCH_COMMIT"));
+    assert!(
+        e["provenance"]["started_utc"]
+            .as_str()
+            .unwrap()
+            .ends_with('Z')
+    );
 
     // The MCAP log reads back with the mcap crate, with every topic present.
     let bytes = std::fs::read(&mcap_path).unwrap();
@@ -439,5 +448,35 @@ fn bad_models_exit_with_2_and_say_what_is_wrong() {
             missing.to_str().unwrap(),
         ],
         &["missing.onnx", "cannot read the model"],
+    );
+    // A backend that is neither `tract` nor a library file, and a backend without lb.
+    fails_with_2(
+        &[
+            "run",
+            "--scenario",
+            t,
+            "--planner",
+            "lb",
+            "--model",
+            j,
+            "--backend",
+            "onnxrt",
+        ],
+        &[
+            "--backend must be `tract` or the path of a libonnxruntime",
+            "`onnxrt`",
+        ],
+    );
+    fails_with_2(
+        &[
+            "run",
+            "--scenario",
+            t,
+            "--planner",
+            "gap",
+            "--backend",
+            "tract2",
+        ],
+        &["--backend is only used with --planner lb"],
     );
 }

@@ -57,9 +57,10 @@ pub struct FrontierConfig {
     pub distance_penalty_per_m: f64,
     /// Sensor positions closer than this to the last recorded one are not recorded [m].
     pub trail_step_m: f32,
-    /// When the robot box at the robot's own position is not free, the search starts from
-    /// the nearest lattice node within this distance whose box is free and which the robot's
-    /// centre reaches in a straight line through free voxels [m] (0.8 = two lattice steps;
+    /// When no box size finds a target from the robot's own position because the robot box
+    /// there is not free, a second search starts from the nearest lattice node within this
+    /// distance whose box is free and which the box reaches in a straight move through free
+    /// voxels (the start box itself exempt: the robot is in it) [m] (0.8 = two lattice steps;
     /// 0 disables). The MPC tracks within about 0.1-0.2 m, so the vehicle can stop with its
     /// box touching the one-voxel occupied margin of a curved wall; the local graph then has
     /// no root, and without this the search had no start either and `done` fired with a leg
@@ -137,8 +138,11 @@ pub struct FrontierTarget {
     pub cluster_voxels: usize,
     /// Mean position of the cluster's voxels [m].
     pub cluster_center: Vec3,
-    /// Lattice distance to the viewing node [m].
+    /// Lattice distance to the viewing node [m] (from the recovery node, if any).
     pub lattice_distance_m: f64,
+    /// The path's first leg is a recovery move out of a robot box that was not free: safe
+    /// for the robot where it is, but not an edge to keep in the global graph.
+    pub recovery: bool,
 }
 
 /// What one search found (diagnostics).
@@ -203,6 +207,8 @@ pub fn live_clusters(
 
 /// The best of `clusters` ([`live_clusters`]) the robot box (`half`, [m]) can reach from
 /// `start` through free mapped space, with the path to view it; `None` when none is reachable.
+/// With `recover`, a start whose box is not free is left by a recovery move
+/// (`root_recovery_m`) instead of ending the search.
 /// The start node itself never counts as viewing (what it views the trail has retired).
 pub fn best_target(
     map: &VoxelMap,
@@ -210,6 +216,7 @@ pub fn best_target(
     start: Vec3,
     half: Vec3,
     c: &FrontierConfig,
+    recover: bool,
     stats: &mut FrontierSearchStats,
 ) -> Option<FrontierTarget> {
     stats.nodes = 0;
@@ -240,7 +247,13 @@ pub fn best_target(
             .entry(n)
             .or_insert_with(|| map.box_free(node_pos(n), half))
     };
-    let root = recovery_root(map, start, c, |n| free(n, &mut usable))?;
+    let root = if free(IVec3::ZERO, &mut usable) {
+        IVec3::ZERO
+    } else if recover {
+        recovery_root(map, start, half, c, |n| free(n, &mut usable))?
+    } else {
+        return None;
+    };
     let mut queue = VecDeque::from([root]);
     steps.insert(root, 0);
     while let Some(n) = queue.pop_front() {
@@ -315,21 +328,20 @@ pub fn best_target(
         cluster_voxels: cluster.len(),
         cluster_center: center,
         lattice_distance_m: f64::from(s) * f64::from(c.lattice_m),
+        recovery: root != IVec3::ZERO,
     })
 }
 
-/// The lattice node the search starts from: the robot's own (offset zero) when its box is
-/// free, else the nearest node within `root_recovery_m` that is `free` and joined to `start` by
-/// free voxels (ties in offset order); `None` when there is none.
+/// The lattice node a recovery move from `start` goes to: the nearest node within
+/// `root_recovery_m` that is `free` and that the box (`half`) reaches in a straight move whose
+/// sweep beyond the start box is free (ties in offset order); `None` when there is none.
 fn recovery_root(
     map: &VoxelMap,
     start: Vec3,
+    half: Vec3,
     c: &FrontierConfig,
     mut free: impl FnMut(IVec3) -> bool,
 ) -> Option<IVec3> {
-    if free(IVec3::ZERO) {
-        return Some(IVec3::ZERO);
-    }
     let reach = (c.root_recovery_m / c.lattice_m).floor() as i32;
     let mut offsets: Vec<IVec3> = (-reach..=reach)
         .flat_map(|z| {
@@ -339,7 +351,7 @@ fn recovery_root(
         .collect();
     offsets.sort_by_key(|n| n.length_squared());
     offsets.into_iter().find(|n| {
-        free(*n) && map.segment_free(start, start + n.as_vec3() * c.lattice_m, Vec3::ZERO)
+        free(*n) && map.segment_free_beyond_start(start, start + n.as_vec3() * c.lattice_m, half)
     })
 }
 
@@ -407,6 +419,7 @@ mod tests {
             Vec3::new(2.0, 1.0, 1.0),
             Vec3::new(0.6, 0.6, 0.3),
             c,
+            true,
             stats,
         )
     }
@@ -449,7 +462,7 @@ mod tests {
         let c = FrontierConfig::default();
         let mut stats = FrontierSearchStats::default();
         let clusters = live_clusters(&map, &trail, &c, &mut stats);
-        let t = best_target(&map, &clusters, start, half, &c, &mut stats).expect("a target");
+        let t = best_target(&map, &clusters, start, half, &c, true, &mut stats).expect("a target");
         // The recovery step first: one lattice step away from the wall, then free flight.
         assert_eq!(t.path[0], start);
         assert!(
@@ -463,10 +476,10 @@ mod tests {
             root_recovery_m: 0.0,
             ..FrontierConfig::default()
         };
-        assert!(best_target(&map, &clusters, start, half, &off, &mut stats).is_none());
+        assert!(best_target(&map, &clusters, start, half, &off, true, &mut stats).is_none());
         // Inside the wall there is nothing to recover to: no start, no target.
         let buried = Vec3::new(2.0, -1.5, 1.0);
-        assert!(best_target(&map, &clusters, buried, half, &c, &mut stats).is_none());
+        assert!(best_target(&map, &clusters, buried, half, &c, true, &mut stats).is_none());
     }
 
     #[test]

@@ -529,24 +529,33 @@ impl GbPlanner {
         let mut found = None;
         let mut stats = FrontierSearchStats::default();
         let clusters = frontier::live_clusters(&self.map, &self.trail, fc, &mut stats);
-        for size in levels {
-            if clusters.is_empty() {
-                break;
-            }
-            let target = frontier::best_target(
-                &self.map,
-                &clusters,
-                root,
-                Self::half(*size),
-                fc,
-                &mut stats,
-            );
-            let length_m: f32 = target.as_ref().map_or(0.0, |target| {
-                target.path.windows(2).map(|w| w[0].distance(w[1])).sum()
-            });
-            if target.is_some() && f64::from(length_m) > self.config.path_length_min_m {
-                found = target;
-                break;
+        // Every box size from the robot itself first; a recovery move only if none finds one.
+        let passes: &[bool] = if fc.root_recovery_m > 0.0 {
+            &[false, true]
+        } else {
+            &[false]
+        };
+        'search: for recover in passes {
+            for size in levels {
+                if clusters.is_empty() {
+                    break 'search;
+                }
+                let target = frontier::best_target(
+                    &self.map,
+                    &clusters,
+                    root,
+                    Self::half(*size),
+                    fc,
+                    *recover,
+                    &mut stats,
+                );
+                let length_m: f32 = target.as_ref().map_or(0.0, |target| {
+                    target.path.windows(2).map(|w| w[0].distance(w[1])).sum()
+                });
+                if target.is_some() && f64::from(length_m) > self.config.path_length_min_m {
+                    found = target;
+                    break 'search;
+                }
             }
         }
         t.map_frontier = Some(stats);
@@ -786,7 +795,13 @@ impl Planner for GbPlanner {
             if (finished || local_path.is_none())
                 && let Some(target) = self.map_frontier_target(root, &levels, &mut t)
             {
-                self.last_end = Some(self.chain_into_global(root_global, &target.path[1..]));
+                // A recovery leg is not box-free: the chain starts after it, unjoined.
+                self.last_end = Some(if target.recovery {
+                    let first = self.global.add(target.path[1], false, 0.0);
+                    self.chain_into_global(first, &target.path[2..])
+                } else {
+                    self.chain_into_global(root_global, &target.path[1..])
+                });
                 let path = Self::waypoints(&target.path, obs.pose.yaw_rad);
                 self.finish(t, t_start, PlanKind::MapFrontier);
                 return Ok(Plan {

@@ -8,9 +8,9 @@
 pub mod episode;
 pub mod record;
 pub mod result;
+pub mod runner;
 
-pub use episode::{
-    ComputeCharge, EpisodeConfig, EpisodeError, EpisodeSetup, Progress, run_episode,
-};
+pub use episode::{ComputeCharge, EpisodeConfig, EpisodeError, EpisodeSetup, Progress};
 pub use record::{NullRecorder, RecordError, Recorder};
 pub use result::{EpisodeResult, Provenance, Termination};
+pub use runner::{End, Episode, run_episode};

@@ -1,5 +1,5 @@
 //! The `Recorder` observer: hooks the episode calls as it runs, all defaulting to no-ops.
-//! `McapRecorder` (module `mcap_log`) writes them to an MCAP file Foxglove can open.
+//! `mcaplog::McapRecorder` writes them to an MCAP file Foxglove can open.
 
 use scenario::SurfaceMesh;
 

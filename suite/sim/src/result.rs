@@ -1,8 +1,6 @@
 //! `EpisodeResult`: everything one episode measured, as written to `episode.json`, plus the
 //! provenance (commit, machine) and the exploration-rate definition of paper-notes.
 
-use std::path::Path;
-
 use serde::{Deserialize, Serialize};
 
 use crate::episode::EpisodeConfig;
@@ -131,23 +129,19 @@ pub struct Provenance {
 }
 
 impl Provenance {
-    /// Reads the machine and the repository commit (best effort; never fails).
-    pub fn detect(repo: &Path) -> Self {
-        let run = |cmd: &str, args: &[&str]| {
-            std::process::Command::new(cmd)
-                .args(args)
-                .current_dir(repo)
-                .output()
+    /// The machine and the clock now, with `commit` the code the running binary was built
+    /// from (the binary records it at build time). Reads files only, runs no program, never
+    /// fails: what cannot be read is "unknown".
+    pub fn detect(commit: &str) -> Self {
+        let read = |path: &str| {
+            std::fs::read_to_string(path)
                 .ok()
-                .filter(|o| o.status.success())
-                .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+                .map(|s| s.trim().to_string())
+                .filter(|s| !s.is_empty())
         };
-        let mut commit = run("git", &["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
-        if run("git", &["status", "--porcelain", "--untracked-files=no"])
-            .is_some_and(|s| !s.is_empty())
-        {
-            commit.push_str("-dirty");
-        }
+        let host = read("/proc/sys/kernel/hostname")
+            .or_else(|| read("/etc/hostname"))
+            .unwrap_or_else(|| "unknown".into());
         let cpu = std::fs::read_to_string("/proc/cpuinfo")
             .ok()
             .and_then(|s| {
@@ -158,13 +152,14 @@ impl Provenance {
             })
             .unwrap_or_else(|| "unknown".into());
         Provenance {
-            commit,
-            host: run("hostname", &[]).unwrap_or_else(|| "unknown".into()),
+            commit: commit.to_string(),
+            host,
             cpu,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
             version: env!("CARGO_PKG_VERSION").to_string(),
-            started_utc: run("date", &["-u", "+%Y-%m-%dT%H:%M:%SZ"]).unwrap_or_default(),
+            started_utc: humantime::format_rfc3339_seconds(std::time::SystemTime::now())
+                .to_string(),
         }
     }
 }

@@ -1,5 +1,5 @@
 //! Benchmark of one MPC solve (the tracker's QP) at a typical tracking state.
-//! Run with `cargo bench -p sim --bench mpc`.
+//! Run with `cargo bench -p vehicle --bench mpc`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;

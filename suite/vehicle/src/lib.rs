@@ -1,5 +1,5 @@
-//! The simulated vehicle: the [`Quadrotor`] (a yaw-rate double integrator with acceleration,
-//! speed and yaw-rate limits) and the [`PathTracker`] MPC that flies it along a path.
+//! The simulated vehicle: the [`Quadrotor`] (translational dynamics with tilt, vertical-thrust,
+//! speed and yaw-rate limits and a first-order attitude lag) and the [`PathTracker`] MPC.
 
 pub mod mpc;
 mod qp;

@@ -1,5 +1,6 @@
 //! Path tracking: a constrained linear MPC (clarabel QP) that follows a planned path at 0.5 m/s.
-//! Owns the moving reference along the path polyline, the MPC's QP and the yaw-rate law.
+//! Owns the tracker's configuration, the solve loop and the yaw-rate law; the moving reference
+//! lives in `reference`, the QP's layout and assembly in `qp`.
 //!
 //! # Formulation
 //! Each world axis is a double integrator sampled at `step_s` (`dt`), the acceleration held
@@ -114,8 +115,9 @@ pub enum MpcError {
     /// `command` was called before any `set_path`.
     #[error("no path to track: call set_path first")]
     NoPath,
-    /// The current path has a NaN or infinite coordinate or heading.
-    #[error("the path to track has a non-finite waypoint (index {0})")]
+    /// The current path has a NaN or infinite coordinate or heading, or a leg whose length
+    /// is not finite.
+    #[error("the path to track has a non-finite waypoint or leg (index {0})")]
     NonFinitePath(usize),
     /// The vehicle state or the time given to `command` is NaN or infinite.
     #[error("non-finite MPC input: {0}")]
@@ -809,7 +811,7 @@ mod tests {
 
     #[test]
     fn solve_time() {
-        // Timing is only meaningful in release: `cargo test --release -p sim solve_time -- --nocapture`.
+        // Timing is only meaningful in release: `cargo test --release -p vehicle solve_time -- --nocapture`.
         use std::f64::consts::FRAC_PI_2;
         let path = [
             wp(0.0, 0.0, 1.0, 0.0),

@@ -125,7 +125,7 @@ pub(crate) struct TrackedPath {
     /// Arc length of the vehicle's projection when the path was set.
     s_start_m: f64,
     pub(crate) profile: SpeedProfile,
-    /// Index of a non-finite waypoint, if any.
+    /// Index of a non-finite waypoint (or of the end of a leg too long to measure), if any.
     pub(crate) non_finite: Option<usize>,
 }
 
@@ -135,9 +135,16 @@ impl TrackedPath {
             position_m: state.position_m,
             yaw_rad: state.yaw_rad,
         };
+        // A non-finite waypoint, or a leg whose length overflows (finite ends ~1e308 m apart:
+        // its direction would be zero and the reference would silently stand still).
         let non_finite = path
             .iter()
-            .position(|w| !(w.position_m.is_finite() && w.yaw_rad.is_finite()));
+            .position(|w| !(w.position_m.is_finite() && w.yaw_rad.is_finite()))
+            .or_else(|| {
+                path.windows(2)
+                    .position(|p| !(p[1].position_m - p[0].position_m).length().is_finite())
+                    .map(|i| i + 1)
+            });
         let goal = match (non_finite, path.last()) {
             (None, Some(last)) => *last,
             _ => hold,

@@ -517,6 +517,28 @@ impl VoxelMap {
         sweep_points(a, b, self.cfg.voxel_m).all(|p| self.box_free(p, half_extents))
     }
 
+    /// [`VoxelMap::segment_free`] leaving out the voxels the box at `a` touches: is the space
+    /// the sweep *adds* to the start box free? For a move out of a box that is known to be
+    /// safe in some other way (the robot's own box, where the robot physically is).
+    pub fn segment_free_beyond_start(&self, a: Vec3, b: Vec3, half_extents: Vec3) -> bool {
+        if !(a.is_finite() && b.is_finite() && half_extents.is_finite()) {
+            return false;
+        }
+        let half = half_extents.abs();
+        let (start_lo, start_hi) = (self.voxel_of(a - half), self.voxel_of(a + half));
+        sweep_points(a, b, self.cfg.voxel_m).all(|p| {
+            let (lo, hi) = (self.voxel_of(p - half), self.voxel_of(p + half));
+            (lo.z..=hi.z).all(|z| {
+                (lo.y..=hi.y).all(|y| {
+                    (lo.x..=hi.x).all(|x| {
+                        let v = IVec3::new(x, y, z);
+                        (v.cmpge(start_lo).all() && v.cmple(start_hi).all()) || self.code(v) == FREE
+                    })
+                })
+            })
+        })
+    }
+
     /// Walks the ray from `origin` along `dir` (normalised here) for `max_m` [m] with
     /// [`crate::dda`], the origin's voxel included: counts the unknown and free voxels visited
     /// before the first occupied one, which ends the walk (`hit_occupied`). With `bounds`
@@ -600,6 +622,38 @@ mod tests {
         // Closing the open end leaves only the lone pair.
         m.set_state_at(IVec3::new(3, 0, 0), VoxelState::Occupied);
         assert_eq!(m.frontier_voxels().len(), 2);
+    }
+
+    #[test]
+    fn a_move_out_of_a_blocked_start_box_checks_only_what_it_adds() {
+        let mut m = map(0);
+        // Free slab x, y in 0..20 voxels, z in 0..10; one occupied voxel at the start box's
+        // low-y edge and one in the way of a move towards -x.
+        for x in 0..20 {
+            for y in 0..20 {
+                for z in 0..10 {
+                    m.set_state_at(IVec3::new(x, y, z), VoxelState::Free);
+                }
+            }
+        }
+        let half = Vec3::new(0.3, 0.3, 0.3);
+        let start = Vec3::new(2.0, 1.2, 1.0);
+        m.set_state_at(
+            m.voxel_of(start - Vec3::new(0.0, 0.3, 0.0)),
+            VoxelState::Occupied,
+        );
+        assert!(!m.box_free(start, half));
+        // Straight segment checks fail at the start; the move away in +y adds free voxels only.
+        let away = start + Vec3::new(0.0, 0.4, 0.0);
+        assert!(!m.segment_free(start, away, half));
+        assert!(m.segment_free_beyond_start(start, away, half));
+        // A move in -x sweeps new voxels along the low-y edge: blocked by a second obstacle.
+        m.set_state_at(m.voxel_of(Vec3::new(1.5, 0.95, 1.0)), VoxelState::Occupied);
+        assert!(!m.segment_free_beyond_start(start, start - Vec3::new(0.4, 0.0, 0.0), half));
+        // Unknown space added by the move blocks too; NaN is refused.
+        m.set_state_at(m.voxel_of(Vec3::new(2.0, 1.8, 1.0)), VoxelState::Unknown);
+        assert!(!m.segment_free_beyond_start(start, away, half));
+        assert!(!m.segment_free_beyond_start(start, Vec3::NAN, half));
     }
 
     #[test]

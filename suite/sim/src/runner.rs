@@ -1,0 +1,476 @@
+//! One episode as a value: [`Episode`] holds the world, vehicle, sensors, planner and clocks,
+//! with one method per stage of the loop (plan, track, step physics, sense, check limits, score).
+//!
+//! [`run_episode`] drives the stages in a fixed order; the order and every figure are part of
+//! the episode's definition (the trajectory hash covers the flown poses and planned paths).
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::Instant;
+
+use glam::DVec3;
+use planning::{Observation, Plan, PlanError, Planner, Pose, Scan};
+use vehicle::{Command, PathTracker, Quadrotor, VehicleState};
+use world::{Coverage, Lidar, World};
+
+use crate::episode::{
+    ComputeCharge, EpisodeConfig, EpisodeError, EpisodeSetup, Progress, validate,
+};
+use crate::record::{RecordError, Recorder};
+use crate::result::{
+    EpisodeResult, IterationRecord, Provenance, ScenarioInfo, Termination, TimeStats, VolumeSample,
+    exploration_rates,
+};
+
+/// How an episode ended: the termination and a sentence saying why.
+pub type End = (Termination, String);
+
+/// Runs one episode to its end.
+pub fn run_episode(
+    setup: EpisodeSetup<'_>,
+    config: &EpisodeConfig,
+    planner: &mut dyn Planner,
+    recorder: &mut dyn Recorder,
+    mut on_progress: impl FnMut(&Progress),
+) -> Result<EpisodeResult, EpisodeError> {
+    let mut episode = Episode::start(setup, config, planner, recorder)?;
+    let end = loop {
+        if episode.needs_plan()
+            && let Some(end) = episode.plan()?
+        {
+            break end;
+        }
+        if let Some(end) = episode.track() {
+            break end;
+        }
+        if let Some(end) = episode.step_physics()? {
+            break end;
+        }
+        if episode.scan_due() {
+            episode.sense()?;
+            on_progress(&episode.progress());
+        }
+        if let Some(end) = episode.check_limits() {
+            break end;
+        }
+    };
+    episode.finish(end)
+}
+
+/// The state of a running episode (see the module documentation).
+pub struct Episode<'a> {
+    world: &'a World,
+    config: &'a EpisodeConfig,
+    planner: &'a mut dyn Planner,
+    recorder: &'a mut dyn Recorder,
+    scenario: ScenarioInfo,
+    provenance: Provenance,
+    planner_config: serde_json::Value,
+    model_hash: Option<String>,
+    seed: u64,
+    wall_start: Instant,
+    sensors: Sensors,
+    tracker: PathTracker,
+    quad: Quadrotor,
+    budget_s: f64,
+    steps_per_second: u64,
+    steps_per_mpc: u64,
+    steps_per_scan: u64,
+    hasher: blake3::Hasher,
+    mission_s: f64,
+    flight_s: f64,
+    step: u64,
+    last_gain_mission_s: f64,
+    iterations: Vec<IterationRecord>,
+    compute: Vec<f64>,
+    trajectory: Vec<(f64, Pose)>,
+    distance_m: f64,
+    paths_planned: usize,
+    /// Flight time by which the current path must be done; `None` = no path (plan next).
+    path_deadline_s: Option<f64>,
+    path_started_flight_s: f64,
+    command: Option<Command>,
+}
+
+impl<'a> Episode<'a> {
+    /// Checks the config, builds sensors, tracker and vehicle at the start pose, resets the
+    /// planner, hands the world to the recorder and takes the first sweep (before any plan).
+    pub fn start(
+        setup: EpisodeSetup<'a>,
+        config: &'a EpisodeConfig,
+        planner: &'a mut dyn Planner,
+        recorder: &'a mut dyn Recorder,
+    ) -> Result<Self, EpisodeError> {
+        validate(config)?;
+        let wall_start = Instant::now();
+        let world = setup.world;
+        let lidar = Lidar::new(config.lidar.clone())?;
+        let dt = config.physics_step_s;
+        let steps_per_scan = (lidar.period_s() / dt).round().max(1.0) as u64;
+        let sensors = Sensors {
+            coverage: Coverage::new(world, config.coverage_voxel_m as f32),
+            lidar,
+            scans: VecDeque::new(),
+            scan_index: 0,
+            seed: setup.seed,
+            keep: config.scans_in_observation.max(1),
+            parallel: config.parallel_sensing,
+            mapping_s: Vec::new(),
+            series: Vec::new(),
+        };
+        let tracker = PathTracker::new(config.mpc.clone(), config.vehicle.clone())?;
+        let quad = Quadrotor::new(
+            VehicleState {
+                position_m: setup.start.position_m,
+                velocity_m_s: DVec3::ZERO,
+                yaw_rad: setup.start.yaw_rad,
+            },
+            config.vehicle.clone(),
+        )?;
+        let mut episode = Episode {
+            world,
+            config,
+            planner,
+            recorder,
+            scenario: setup.scenario,
+            provenance: setup.provenance,
+            planner_config: setup.planner_config,
+            model_hash: setup.model_hash,
+            seed: setup.seed,
+            wall_start,
+            sensors,
+            tracker,
+            quad,
+            budget_s: config.budget_s.unwrap_or(setup.budget_s),
+            steps_per_second: (1.0 / dt).round().max(1.0) as u64,
+            steps_per_mpc: ((1.0 / config.mpc_rate_hz) / dt).round().max(1.0) as u64,
+            steps_per_scan,
+            hasher: blake3::Hasher::new(),
+            mission_s: 0.0,
+            flight_s: 0.0,
+            step: 0,
+            last_gain_mission_s: 0.0,
+            iterations: Vec::new(),
+            compute: Vec::new(),
+            trajectory: Vec::new(),
+            distance_m: 0.0,
+            paths_planned: 0,
+            path_deadline_s: None,
+            path_started_flight_s: 0.0,
+            command: None,
+        };
+        episode.planner.reset();
+        episode.recorder.world(world.surface())?;
+        episode.sense()?;
+        Ok(episode)
+    }
+
+    /// True when there is no path to follow.
+    pub fn needs_plan(&self) -> bool {
+        self.path_deadline_s.is_none()
+    }
+
+    /// The planning stage: hover, observe, call `plan()` and time it, charge the time, record
+    /// the iteration, then end the episode (done, planner error, budget) or start the path.
+    pub fn plan(&mut self) -> Result<Option<End>, EpisodeError> {
+        let velocity_m_s = self.quad.state().velocity_m_s;
+        self.quad.hover();
+        let pose = self.quad.pose();
+        let scan_refs: Vec<Arc<Scan>> = self.sensors.scans.iter().cloned().collect();
+        let obs = Observation {
+            time_s: self.mission_s,
+            pose,
+            velocity_m_s,
+            scans: &scan_refs,
+        };
+        let t = Instant::now();
+        let outcome = self.planner.plan(&obs);
+        let took_s = t.elapsed().as_secs_f64();
+        self.compute.push(took_s);
+        let charged = match self.config.compute_charge {
+            ComputeCharge::Measured => took_s,
+            ComputeCharge::None => 0.0,
+            ComputeCharge::FixedS(s) => s,
+        };
+        let (plan, error) = match outcome {
+            Ok(plan) => (plan, None),
+            Err(e) => (Plan::default(), Some(e)),
+        };
+        self.iterations.push(IterationRecord {
+            index: self.iterations.len(),
+            mission_time_s: self.mission_s,
+            flight_time_s: self.flight_s,
+            compute_time_s: took_s,
+            charged_time_s: charged,
+            pose,
+            path_length_m: plan.length_m(),
+            waypoints: plan.path.len(),
+            candidates: plan.candidates.len(),
+            explored_volume_m3: self.sensors.coverage.explored_volume_m3(),
+            done: plan.done,
+            error: error.as_ref().map(ToString::to_string),
+            stats: plan.stats.clone(),
+        });
+        self.hasher.update(b"plan");
+        for w in &plan.path {
+            hash_pose(&mut self.hasher, &Pose::new(w.position_m, w.yaw_rad));
+        }
+        self.mission_s += charged;
+        self.recorder.plan(self.mission_s, &plan)?;
+        if self.recorder.wants_debug()
+            && let Some(view) = self.planner.debug_view()
+        {
+            self.recorder.debug_view(self.mission_s, &view)?;
+        }
+        if let Some(e) = error {
+            return Ok(Some((Termination::PlannerError, e.to_string())));
+        }
+        if plan.done {
+            return Ok(Some((
+                Termination::Done,
+                "the planner reported exploration complete".into(),
+            )));
+        }
+        if plan.path.len() < 2 {
+            let e = PlanError::NoPath(
+                "the planner returned a path with fewer than two waypoints".into(),
+            );
+            return Ok(Some((Termination::PlannerError, e.to_string())));
+        }
+        if plan
+            .path
+            .iter()
+            .any(|w| !(w.position_m.is_finite() && w.yaw_rad.is_finite()))
+        {
+            let e = PlanError::Internal("the planner returned a non-finite waypoint".into());
+            return Ok(Some((Termination::PlannerError, e.to_string())));
+        }
+        // The compute charge may already have used the budget: the path is not flown.
+        if self.mission_s >= self.budget_s {
+            return Ok(Some(self.budget_end()));
+        }
+        self.paths_planned += 1;
+        self.tracker.set_path(&plan.path, self.quad.state());
+        self.path_started_flight_s = self.flight_s;
+        let nominal = plan.length_m() / self.config.mpc.cruise_speed_m_s;
+        self.path_deadline_s =
+            Some(self.flight_s + nominal * self.config.path_timeout_factor + 5.0);
+        self.command = None;
+        Ok(None)
+    }
+
+    /// The tracking stage: a new MPC command every `1 / mpc_rate_hz` (held in between).
+    pub fn track(&mut self) -> Option<End> {
+        if self.step.is_multiple_of(self.steps_per_mpc) || self.command.is_none() {
+            match self.tracker.command(
+                self.quad.state(),
+                self.flight_s - self.path_started_flight_s,
+            ) {
+                Ok(c) => self.command = Some(c),
+                Err(e) => return Some((Termination::TrackerError, e.to_string())),
+            }
+        }
+        None
+    }
+
+    /// One physics step: fly the command, advance the clocks, hash and record the pose, and
+    /// end the episode if the robot box touches a wall.
+    pub fn step_physics(&mut self) -> Result<Option<End>, EpisodeError> {
+        let dt = self.config.physics_step_s;
+        let before = self.quad.state().position_m;
+        if let Some(cmd) = &self.command {
+            self.quad.step(cmd, dt);
+        }
+        self.step += 1;
+        self.flight_s += dt;
+        self.mission_s += dt;
+        let pose = self.quad.pose();
+        self.distance_m += (pose.position_m - before).length();
+        hash_pose(&mut self.hasher, &pose);
+        self.recorder.pose(self.mission_s, &pose)?;
+        if self.step.is_multiple_of(self.steps_per_second) {
+            self.trajectory.push((self.mission_s, pose));
+        }
+        if self.world.robot_box_touches_wall(&pose, &self.config.robot) {
+            return Ok(Some((
+                Termination::Collision,
+                format!(
+                    "robot box touched a wall at {:.2?}",
+                    pose.position_m.to_array()
+                ),
+            )));
+        }
+        Ok(None)
+    }
+
+    /// True on the physics steps that take a LiDAR sweep.
+    pub fn scan_due(&self) -> bool {
+        self.step.is_multiple_of(self.steps_per_scan)
+    }
+
+    /// The sensing stage: one sweep from the current pose into coverage, the planner's
+    /// `observe` and the recorder; new volume restarts the stall timer.
+    pub fn sense(&mut self) -> Result<(), EpisodeError> {
+        let grew = self.sensors.sweep(
+            self.world,
+            self.quad.pose(),
+            self.mission_s,
+            self.flight_s,
+            &mut *self.planner,
+            &mut *self.recorder,
+        )?;
+        if grew {
+            self.last_gain_mission_s = self.mission_s;
+        }
+        Ok(())
+    }
+
+    /// Live numbers for a progress display.
+    pub fn progress(&self) -> Progress {
+        Progress {
+            mission_time_s: self.mission_s,
+            budget_s: self.budget_s,
+            explored_volume_m3: self.sensors.coverage.explored_volume_m3(),
+            paths_planned: self.paths_planned,
+        }
+    }
+
+    /// The limits after a step: a finished or timed-out path asks for a plan; the budget and
+    /// the stall timer end the episode.
+    pub fn check_limits(&mut self) -> Option<End> {
+        if self.tracker.finished(self.quad.state())
+            || self.path_deadline_s.is_some_and(|d| self.flight_s >= d)
+        {
+            self.path_deadline_s = None;
+        }
+        if self.mission_s >= self.budget_s {
+            return Some(self.budget_end());
+        }
+        if self.mission_s - self.last_gain_mission_s >= self.config.stall_timeout_s {
+            return Some((
+                Termination::Stall,
+                format!(
+                    "no new explored volume for {} s",
+                    self.config.stall_timeout_s
+                ),
+            ));
+        }
+        None
+    }
+
+    fn budget_end(&self) -> End {
+        (
+            Termination::Budget,
+            format!("mission budget of {} s used", self.budget_s),
+        )
+    }
+
+    /// The scoring stage: closes the recorder and computes the result.
+    pub fn finish(mut self, (termination, detail): End) -> Result<EpisodeResult, EpisodeError> {
+        self.recorder.finish()?;
+        let mut volume_series = std::mem::take(&mut self.sensors.series);
+        volume_series.push(VolumeSample {
+            mission_time_s: self.mission_s,
+            flight_time_s: self.flight_s,
+            explored_volume_m3: self.sensors.coverage.explored_volume_m3(),
+        });
+        let (rate, rate_flight) = exploration_rates(&volume_series);
+        let wall_s = self.wall_start.elapsed().as_secs_f64();
+        let mut scenario = self.scenario;
+        scenario.interior_volume_m3 = self.sensors.coverage.interior_volume_m3();
+        scenario.mission_budget_s = self.budget_s;
+        let mission_s = self.mission_s;
+        Ok(EpisodeResult {
+            schema_version: crate::result::SCHEMA_VERSION,
+            scenario,
+            planner: self.planner.name().to_string(),
+            planner_config: self.planner_config,
+            model_hash: self.model_hash,
+            seed: self.seed,
+            config: self.config.clone(),
+            provenance: self.provenance,
+            mission_time_s: mission_s,
+            flight_time_s: self.flight_s,
+            explored_volume_m3: self.sensors.coverage.explored_volume_m3(),
+            coverage_fraction: self.sensors.coverage.coverage_fraction(),
+            exploration_rate_m3_s: rate,
+            exploration_rate_flight_m3_s: rate_flight,
+            paths_planned: self.paths_planned,
+            compute_time_s: TimeStats::of(&self.compute),
+            mapping_time_s: TimeStats::of(&self.sensors.mapping_s),
+            collisions: usize::from(termination == Termination::Collision),
+            termination,
+            termination_detail: detail,
+            trajectory_hash: self.hasher.finalize().to_hex().to_string(),
+            distance_flown_m: self.distance_m,
+            wall_time_s: wall_s,
+            realtime_factor: if wall_s > 0.0 {
+                mission_s / wall_s
+            } else {
+                0.0
+            },
+            iterations: self.iterations,
+            volume_series,
+            trajectory: self.trajectory,
+        })
+    }
+}
+
+/// The LiDAR with what it feeds: coverage, the planner's scan window, the volume series.
+struct Sensors {
+    lidar: Lidar,
+    coverage: Coverage,
+    scans: VecDeque<Arc<Scan>>,
+    scan_index: u64,
+    seed: u64,
+    keep: usize,
+    parallel: bool,
+    mapping_s: Vec<f64>,
+    series: Vec<VolumeSample>,
+}
+
+impl Sensors {
+    /// One sweep from `pose`: coverage, the planner's `observe`, the recorder. True if the
+    /// sweep observed new volume.
+    fn sweep(
+        &mut self,
+        world: &World,
+        pose: Pose,
+        mission_s: f64,
+        flight_s: f64,
+        planner: &mut dyn Planner,
+        recorder: &mut dyn Recorder,
+    ) -> Result<bool, RecordError> {
+        let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ self.scan_index;
+        self.scan_index += 1;
+        let ranges = self.lidar.sweep(world, &pose, noise_seed, self.parallel);
+        let ends = self.lidar.ray_ends(&ranges, &pose);
+        let new = self
+            .coverage
+            .integrate(pose.position_m.as_vec3(), &ends, self.parallel);
+        let scan = Arc::new(self.lidar.scan(&ranges, pose, mission_s));
+        let t = Instant::now();
+        planner.observe(&scan);
+        self.mapping_s.push(t.elapsed().as_secs_f64());
+        recorder.scan(&scan)?;
+        self.scans.push_front(scan);
+        self.scans.truncate(self.keep);
+        self.series.push(VolumeSample {
+            mission_time_s: mission_s,
+            flight_time_s: flight_s,
+            explored_volume_m3: self.coverage.explored_volume_m3(),
+        });
+        Ok(new > 0)
+    }
+}
+
+fn hash_pose(hasher: &mut blake3::Hasher, pose: &Pose) {
+    for v in [
+        pose.position_m.x,
+        pose.position_m.y,
+        pose.position_m.z,
+        pose.yaw_rad,
+    ] {
+        hasher.update(&v.to_le_bytes());
+    }
+}

@@ -1,0 +1,297 @@
+//! The episode loop under test: scripted planners end an episode every way it can end, the
+//! compute charge and the iteration records are checked, and equal inputs give equal hashes.
+#![allow(clippy::unwrap_used)]
+
+use std::path::Path;
+
+use glam::DVec3;
+use planning::{Observation, Plan, PlanError, Planner, Waypoint};
+use sim::{ComputeCharge, EpisodeConfig, EpisodeResult, EpisodeSetup, NullRecorder, Termination};
+
+/// A planner that answers the `i`-th call with `script(i, observation)`.
+struct Scripted<F> {
+    script: F,
+    calls: usize,
+}
+
+impl<F: FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError>> Planner for Scripted<F> {
+    fn plan(&mut self, obs: &Observation<'_>) -> Result<Plan, PlanError> {
+        let i = self.calls;
+        self.calls += 1;
+        (self.script)(i, obs)
+    }
+
+    fn name(&self) -> &str {
+        "scripted"
+    }
+}
+
+/// The straight training tube: radius 2 m, 60 m along +x, start at (4, 0, 2) facing +x.
+fn straight() -> (scenario::Scenario, world::World) {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/train/straight.yaml");
+    let scenario = scenario::load(&file).unwrap();
+    let world = world::World::from_scenario(&scenario, &world::RobotBox::default()).unwrap();
+    (scenario, world)
+}
+
+fn line_to(obs: &Observation<'_>, dx: f64, dy: f64) -> Plan {
+    let p = obs.pose.position_m;
+    Plan::path(vec![
+        Waypoint {
+            position_m: p,
+            yaw_rad: 0.0,
+        },
+        Waypoint {
+            position_m: p + DVec3::new(dx, dy, 0.0),
+            yaw_rad: 0.0,
+        },
+    ])
+}
+
+fn run(
+    config: &EpisodeConfig,
+    script: impl FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError>,
+) -> EpisodeResult {
+    let (scenario, world) = straight();
+    let mut planner = Scripted { script, calls: 0 };
+    sim::run_episode(
+        EpisodeSetup::new(&world, &scenario, 1),
+        config,
+        &mut planner,
+        &mut NullRecorder,
+        |_| {},
+    )
+    .unwrap()
+}
+
+fn deterministic() -> EpisodeConfig {
+    EpisodeConfig {
+        compute_charge: ComputeCharge::None,
+        ..EpisodeConfig::default()
+    }
+}
+
+/// Two 3 m legs east, then done.
+fn two_legs_then_done(i: usize, obs: &Observation<'_>) -> Result<Plan, PlanError> {
+    Ok(if i < 2 {
+        line_to(obs, 3.0, 0.0)
+    } else {
+        Plan {
+            done: true,
+            ..Plan::default()
+        }
+    })
+}
+
+#[test]
+fn done_ends_the_episode_with_one_record_per_call() {
+    let r = run(&deterministic(), two_legs_then_done);
+    assert_eq!(r.termination, Termination::Done);
+    assert_eq!(r.paths_planned, 2);
+    assert_eq!(r.iterations.len(), 3);
+    assert!(r.iterations[2].done && !r.iterations[0].done);
+    assert_eq!(r.iterations[0].waypoints, 2);
+    assert!((r.iterations[0].path_length_m - 3.0).abs() < 1e-9);
+    // Each leg is flown: the robot ends about 6 m east of the start.
+    let end = r.iterations[2].pose.position_m;
+    assert!((end.x - 10.0).abs() < 0.3, "{end}");
+    assert!(r.distance_flown_m > 5.5 && r.collisions == 0);
+    // Iterations are stamped in order, and coverage only grows.
+    for w in r.iterations.windows(2) {
+        assert!(w[1].mission_time_s > w[0].mission_time_s);
+        assert!(w[1].explored_volume_m3 >= w[0].explored_volume_m3);
+    }
+}
+
+#[test]
+fn a_planner_error_ends_the_episode_and_is_recorded() {
+    let r = run(&deterministic(), |_, _| {
+        Err(PlanError::NoPath("scripted: nothing to do".into()))
+    });
+    assert_eq!(r.termination, Termination::PlannerError);
+    assert!(r.termination_detail.contains("scripted: nothing to do"));
+    assert_eq!(r.iterations.len(), 1);
+    assert!(
+        r.iterations[0]
+            .error
+            .as_deref()
+            .unwrap()
+            .contains("scripted")
+    );
+    assert_eq!(r.paths_planned, 0);
+    // Degenerate plans are planner errors too, not flights.
+    let r = run(&deterministic(), |_, obs| {
+        Ok(Plan::path(vec![Waypoint {
+            position_m: obs.pose.position_m,
+            yaw_rad: 0.0,
+        }]))
+    });
+    assert_eq!(r.termination, Termination::PlannerError);
+    assert!(r.termination_detail.contains("fewer than two waypoints"));
+    let r = run(&deterministic(), |_, obs| {
+        let mut plan = line_to(obs, 1.0, 0.0);
+        plan.path[1].position_m.x = f64::NAN;
+        Ok(plan)
+    });
+    assert_eq!(r.termination, Termination::PlannerError);
+    assert!(r.termination_detail.contains("non-finite"));
+}
+
+#[test]
+fn flying_into_the_wall_is_a_collision() {
+    // 5 m to the side of a 2 m tube.
+    let r = run(&deterministic(), |_, obs| Ok(line_to(obs, 0.0, 5.0)));
+    assert_eq!(r.termination, Termination::Collision);
+    assert_eq!(r.collisions, 1);
+    assert!(r.termination_detail.contains("touched a wall"));
+}
+
+#[test]
+fn the_budget_ends_a_long_flight_and_a_charged_plan() {
+    let config = EpisodeConfig {
+        budget_s: Some(5.0),
+        ..deterministic()
+    };
+    let r = run(&config, |_, obs| Ok(line_to(obs, 40.0, 0.0)));
+    assert_eq!(r.termination, Termination::Budget);
+    assert!(
+        (r.mission_time_s - 5.0).abs() < 0.02,
+        "{}",
+        r.mission_time_s
+    );
+    // A fixed charge larger than the budget: the first plan is never flown.
+    let config = EpisodeConfig {
+        budget_s: Some(5.0),
+        compute_charge: ComputeCharge::FixedS(6.0),
+        ..EpisodeConfig::default()
+    };
+    let r = run(&config, |_, obs| Ok(line_to(obs, 40.0, 0.0)));
+    assert_eq!(r.termination, Termination::Budget);
+    assert_eq!((r.paths_planned, r.flight_time_s), (0, 0.0));
+}
+
+#[test]
+fn no_new_volume_for_the_stall_timeout_is_a_stall() {
+    let config = EpisodeConfig {
+        stall_timeout_s: 3.0,
+        ..deterministic()
+    };
+    // Shuttle 0.5 m back and forth where everything is already seen.
+    let r = run(&config, |i, obs| {
+        Ok(line_to(obs, if i % 2 == 0 { 0.5 } else { -0.5 }, 0.0))
+    });
+    assert_eq!(r.termination, Termination::Stall);
+    assert!(
+        r.mission_time_s >= 3.0 && r.mission_time_s < 30.0,
+        "{}",
+        r.mission_time_s
+    );
+}
+
+#[test]
+fn a_path_the_tracker_cannot_follow_is_a_tracker_error() {
+    // A finite waypoint whose distance overflows: the reference is not a number, the QP
+    // cannot converge. (A merely far waypoint, 1e300 m, is flown like any other.)
+    let r = run(&deterministic(), |_, obs| {
+        Ok(line_to(obs, f64::MAX / 2.0, 0.0))
+    });
+    assert_eq!(
+        r.termination,
+        Termination::TrackerError,
+        "{}",
+        r.termination_detail
+    );
+}
+
+#[test]
+fn the_compute_charge_is_hover_time_on_the_mission_clock() {
+    let fixed = EpisodeConfig {
+        compute_charge: ComputeCharge::FixedS(0.5),
+        ..EpisodeConfig::default()
+    };
+    let r = run(&fixed, two_legs_then_done);
+    assert!(r.iterations.iter().all(|it| it.charged_time_s == 0.5));
+    // Mission time = flight time + three charges.
+    assert!((r.mission_time_s - r.flight_time_s - 1.5).abs() < 1e-6);
+    let free = run(&deterministic(), two_legs_then_done);
+    assert!(free.iterations.iter().all(|it| it.charged_time_s == 0.0));
+    assert!((free.mission_time_s - free.flight_time_s).abs() < 1e-6);
+    // The charge moves the clock, not the flight: the same poses are flown.
+    assert_eq!(r.trajectory_hash, free.trajectory_hash);
+    let measured = run(&EpisodeConfig::default(), two_legs_then_done);
+    assert!(
+        measured
+            .iterations
+            .iter()
+            .all(|it| it.charged_time_s == it.compute_time_s)
+    );
+}
+
+#[test]
+fn equal_inputs_give_equal_trajectories_with_or_without_parallel_sensing() {
+    let a = run(&deterministic(), two_legs_then_done);
+    let b = run(&deterministic(), two_legs_then_done);
+    assert_eq!(a.trajectory_hash, b.trajectory_hash);
+    let serial = EpisodeConfig {
+        parallel_sensing: false,
+        ..deterministic()
+    };
+    let c = run(&serial, two_legs_then_done);
+    assert_eq!(a.trajectory_hash, c.trajectory_hash);
+    assert_eq!(a.explored_volume_m3, c.explored_volume_m3);
+    // A different path is a different hash.
+    let d = run(&deterministic(), |i, obs| {
+        Ok(if i < 2 {
+            line_to(obs, 2.0, 0.0)
+        } else {
+            Plan {
+                done: true,
+                ..Plan::default()
+            }
+        })
+    });
+    assert_ne!(a.trajectory_hash, d.trajectory_hash);
+}
+
+/// The layout of `episode.json` as sorted `path: type` lines (arrays by their first element).
+fn layout(v: &serde_json::Value, path: &str, out: &mut Vec<String>) {
+    use serde_json::Value;
+    match v {
+        Value::Object(map) => {
+            out.push(format!("{path}: object"));
+            for (k, x) in map {
+                layout(x, &format!("{path}.{k}"), out);
+            }
+        }
+        Value::Array(items) => {
+            out.push(format!("{path}: array"));
+            if let Some(first) = items.first() {
+                layout(first, &format!("{path}[]"), out);
+            }
+        }
+        Value::String(_) => out.push(format!("{path}: string")),
+        Value::Number(_) => out.push(format!("{path}: number")),
+        Value::Bool(_) => out.push(format!("{path}: bool")),
+        Value::Null => out.push(format!("{path}: null")),
+    }
+}
+
+#[test]
+fn the_episode_json_layout_is_the_golden_one() {
+    let r = run(&deterministic(), two_legs_then_done);
+    let mut lines = Vec::new();
+    layout(&serde_json::to_value(&r).unwrap(), "", &mut lines);
+    lines.sort();
+    let text = lines.join("\n") + "\n";
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/episode_layout.txt");
+    if std::env::var_os("TUNNELBENCH_BLESS").is_some() {
+        std::fs::write(&golden, &text).unwrap();
+    }
+    let expected = std::fs::read_to_string(&golden).unwrap_or_default();
+    assert!(
+        text == expected,
+        "episode.json changed layout; if intended (and SCHEMA_VERSION bumped where readers \
+         break), re-bless with TUNNELBENCH_BLESS=1 cargo test -p sim --test episode.\n\
+         new layout:\n{text}"
+    );
+}
