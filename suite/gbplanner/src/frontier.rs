@@ -207,8 +207,8 @@ pub fn live_clusters(
 
 /// The best of `clusters` ([`live_clusters`]) the robot box (`half`, [m]) can reach from
 /// `start` through free mapped space, with the path to view it; `None` when none is reachable.
-/// With `recover`, a start whose box is not free is left by a recovery move
-/// (`root_recovery_m`) instead of ending the search.
+/// With `recover`, only a start whose box is not free is searched, from its recovery move
+/// (`root_recovery_m`); a free start gives `None` (the search without `recover` covers it).
 /// The start node itself never counts as viewing (what it views the trail has retired).
 pub fn best_target(
     map: &VoxelMap,
@@ -247,12 +247,12 @@ pub fn best_target(
             .entry(n)
             .or_insert_with(|| map.box_free(node_pos(n), half))
     };
-    let root = if free(IVec3::ZERO, &mut usable) {
-        IVec3::ZERO
-    } else if recover {
-        recovery_root(map, start, half, c, |n| free(n, &mut usable))?
-    } else {
-        return None;
+    // Without `recover` the search starts at the robot or not at all; with it, only from a
+    // recovery node (a free start was already searched without it: same answer, twice the work).
+    let root = match (free(IVec3::ZERO, &mut usable), recover) {
+        (true, false) => IVec3::ZERO,
+        (false, true) => recovery_root(map, start, half, c, |n| free(n, &mut usable))?,
+        _ => return None,
     };
     let mut queue = VecDeque::from([root]);
     steps.insert(root, 0);
@@ -419,7 +419,7 @@ mod tests {
             Vec3::new(2.0, 1.0, 1.0),
             Vec3::new(0.6, 0.6, 0.3),
             c,
-            true,
+            false,
             stats,
         )
     }
