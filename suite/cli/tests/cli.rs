@@ -480,3 +480,70 @@ fn bad_models_exit_with_2_and_say_what_is_wrong() {
         &["--backend is only used with --planner lb"],
     );
 }
+
+/// A straight tube (radius 2 m) with the robot stopped 1.15 m off its axis: the yawed body
+/// box is clear of the wall (its corners reach 1.87 m), but every planning box touches the
+/// occupied margin, the pose where mine seed 7 turned in place into the wall.
+const STUCK: &str = "seed: 1
+mission_budget_s: 12
+start: { position_m: [6, 1.15, 2], yaw_deg: 0 }
+tunnels:
+  nodes:
+    - { id: a, position_m: [0, 0, 2] }
+    - { id: b, position_m: [30, 0, 2] }
+  segments:
+    - { from: a, to: b, section: { circle: { radius_m: 2.0 } } }
+";
+
+#[test]
+fn gb_moves_out_of_the_wall_margin_before_it_plans() {
+    let tmp = tempfile::tempdir().unwrap();
+    let world = scenario_file(tmp.path(), "stuck.yaml", STUCK);
+    let run = |name: &str, extra: &[&str]| {
+        let out = tmp.path().join(name);
+        let mut args = vec![
+            "run",
+            "--scenario",
+            world.to_str().unwrap(),
+            "--planner",
+            "gb",
+            "--compute-charge",
+            "none",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        run_ok(&args);
+        episode(&out)
+    };
+    let e = run("recover", &[]);
+    let its = e["iterations"].as_array().unwrap();
+    let first = &its[0]["stats"];
+    let moved = first["recovery_m"].as_f64().unwrap_or(0.0);
+    assert!(moved > 0.0 && moved <= 0.8, "first round: {first}");
+    let level = first["recovery_box_level"].as_f64().unwrap();
+    assert!((0.0..=2.0).contains(&level), "{first}");
+    // The move holds the yaw and heads away from the wall (towards the axis, -y).
+    let start_y = its[0]["pose"]["position_m"][1].as_f64().unwrap();
+    let next_y = its[1]["pose"]["position_m"][1].as_f64().unwrap();
+    assert!(next_y < start_y - 0.1, "{start_y} -> {next_y}");
+    // From there a local graph has a root.
+    assert!(its[1]["stats"].get("recovery_m").is_none(), "{}", its[1]);
+    assert!(
+        its[1]["stats"]["graph_vertices"].as_f64().unwrap() > 10.0,
+        "{}",
+        its[1]
+    );
+    assert_eq!(e["collisions"], 0);
+    assert!(its.iter().all(|i| i["error"].is_null()), "{its:?}");
+
+    // Without the move no graph has a root there and no frontier has a start.
+    let cfg = scenario_file(tmp.path(), "off.gb.yaml", "root_recovery_m: 0.0\n");
+    let off = run("off", &["--planner-config", cfg.to_str().unwrap()]);
+    assert_eq!(
+        off["termination"], "planner_error",
+        "{}",
+        off["termination_detail"]
+    );
+}

@@ -123,6 +123,15 @@ pub struct GbConfig {
     /// Half height of the blind collar around the sensor [m] (0.6: the extended planning
     /// box's 0.4 m half height plus one voxel).
     pub blind_collar_band_m: f32,
+    /// Stuck root (our addition; 0 disables): when the robot box fits at none of the box
+    /// sizes where the robot is, the round is a straight move, yaw held, to the nearest point
+    /// within this distance (one-voxel lattice) where a box is free, and planning resumes
+    /// there next round ([`crate::recovery`]) [m] (0.8). Measured: the vehicle stops with its
+    /// box in the one-voxel occupied margin of a wall seen late (grazing rays), then no graph
+    /// has a root; `combo-turn-decline-side-drift` and `straight` seed 3 reported `done` at
+    /// coverage 0.73 and 0.86, and mine seed 7 took a global path from such a root, turned in
+    /// place and hit the wall with a corner of its yawed body box (coverage 0.84).
+    pub root_recovery_m: f32,
     /// Map frontiers (our addition): before reporting `done`, or when no local path exists,
     /// fly to the best reachable cluster of free voxels bordering unknown space that the
     /// sensor has not passed near (see [`crate::frontier`] for why gbplanner1's gain-only
@@ -174,6 +183,7 @@ impl Default for GbConfig {
             global_distance_penalty_per_m: 0.02,
             blind_collar_radius_m: 1.7,
             blind_collar_band_m: 0.6,
+            root_recovery_m: 0.8,
             frontiers: crate::frontier::FrontierConfig::default(),
             map: voxmap::MapConfig::default(),
         }
@@ -211,6 +221,11 @@ impl GbConfig {
     /// The extended planning box, full size x y z [m] (size + extension).
     pub fn planning_box_m(&self) -> [f32; 3] {
         std::array::from_fn(|i| self.robot_size_m[i] + self.robot_extension_m[i])
+    }
+
+    /// The longest recovery move allowed: the extended box's largest side [m].
+    fn recovery_reach_max_m(&self) -> f32 {
+        self.planning_box_m().into_iter().fold(0.0, f32::max)
     }
 
     /// Planning boxes in the order they are tried: extended, then the relaxed levels.
@@ -443,12 +458,16 @@ impl GbConfig {
                     "plus frontiers.view_radius_m must stay below frontiers.retire_radius_m",
                 ));
             }
-            if !(f.root_recovery_m >= 0.0 && f.root_recovery_m <= f.view_radius_m) {
-                return Err(invalid(
-                    "frontiers.root_recovery_m",
-                    "must be >= 0 and at most frontiers.view_radius_m (a recovery move is a step, not a flight)",
-                ));
-            }
+        }
+        if !(self.root_recovery_m >= 0.0 && self.root_recovery_m <= self.recovery_reach_max_m()) {
+            return Err(invalid(
+                "root_recovery_m",
+                format!(
+                    "must be >= 0 and at most {} m (the robot box's largest side: a recovery \
+                     move is a step out of the wall margin, not a flight)",
+                    self.recovery_reach_max_m()
+                ),
+            ));
         }
         self.map.validate()?;
         Ok(())

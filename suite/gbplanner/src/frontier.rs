@@ -57,15 +57,6 @@ pub struct FrontierConfig {
     pub distance_penalty_per_m: f64,
     /// Sensor positions closer than this to the last recorded one are not recorded [m].
     pub trail_step_m: f32,
-    /// When no box size finds a target from the robot's own position because the robot box
-    /// there is not free, a second search starts from the nearest lattice node within this
-    /// distance whose box is free and which the box reaches in a straight move through free
-    /// voxels (the start box itself exempt: the robot is in it) [m] (0.8 = two lattice steps;
-    /// 0 disables). The MPC tracks within about 0.1-0.2 m, so the vehicle can stop with its
-    /// box touching the one-voxel occupied margin of a curved wall; the local graph then has
-    /// no root, and without this the search had no start either and `done` fired with a leg
-    /// unseen (synthetic corner world, seed 3: done 27 m up the second leg, 0 m into the third).
-    pub root_recovery_m: f32,
 }
 
 impl Default for FrontierConfig {
@@ -79,7 +70,6 @@ impl Default for FrontierConfig {
             max_nodes: 400_000,
             distance_penalty_per_m: 0.02,
             trail_step_m: 0.5,
-            root_recovery_m: 0.8,
         }
     }
 }
@@ -138,11 +128,8 @@ pub struct FrontierTarget {
     pub cluster_voxels: usize,
     /// Mean position of the cluster's voxels [m].
     pub cluster_center: Vec3,
-    /// Lattice distance to the viewing node [m] (from the recovery node, if any).
+    /// Lattice distance to the viewing node [m].
     pub lattice_distance_m: f64,
-    /// The path's first leg is a recovery move out of a robot box that was not free: safe
-    /// for the robot where it is, but not an edge to keep in the global graph.
-    pub recovery: bool,
 }
 
 /// What one search found (diagnostics).
@@ -207,8 +194,7 @@ pub fn live_clusters(
 
 /// The best of `clusters` ([`live_clusters`]) the robot box (`half`, [m]) can reach from
 /// `start` through free mapped space, with the path to view it; `None` when none is reachable.
-/// With `recover`, only a start whose box is not free is searched, from its recovery move
-/// (`root_recovery_m`); a free start gives `None` (the search without `recover` covers it).
+/// A start whose box is not free has no search (see [`crate::recovery`] for that pose).
 /// The start node itself never counts as viewing (what it views the trail has retired).
 pub fn best_target(
     map: &VoxelMap,
@@ -216,7 +202,6 @@ pub fn best_target(
     start: Vec3,
     half: Vec3,
     c: &FrontierConfig,
-    recover: bool,
     stats: &mut FrontierSearchStats,
 ) -> Option<FrontierTarget> {
     stats.nodes = 0;
@@ -247,13 +232,10 @@ pub fn best_target(
             .entry(n)
             .or_insert_with(|| map.box_free(node_pos(n), half))
     };
-    // Without `recover` the search starts at the robot or not at all; with it, only from a
-    // recovery node (a free start was already searched without it: same answer, twice the work).
-    let root = match (free(IVec3::ZERO, &mut usable), recover) {
-        (true, false) => IVec3::ZERO,
-        (false, true) => recovery_root(map, start, half, c, |n| free(n, &mut usable))?,
-        _ => return None,
-    };
+    if !free(IVec3::ZERO, &mut usable) {
+        return None;
+    }
+    let root = IVec3::ZERO;
     let mut queue = VecDeque::from([root]);
     steps.insert(root, 0);
     while let Some(n) = queue.pop_front() {
@@ -310,12 +292,7 @@ pub fn best_target(
         n = *p;
     }
     nodes.reverse();
-    let mut points: Vec<Vec3> = nodes.iter().map(|n| node_pos(*n)).collect();
-    if root != IVec3::ZERO {
-        // The recovery move: the robot's own position first (its box is not free, so the
-        // shortcut keeps this first leg as it is).
-        points.insert(0, start);
-    }
+    let points: Vec<Vec3> = nodes.iter().map(|n| node_pos(*n)).collect();
     let path = shortcut(&points, |a, b| map.segment_free(a, b, half));
     let cluster = &clusters[k];
     let center = cluster
@@ -328,30 +305,6 @@ pub fn best_target(
         cluster_voxels: cluster.len(),
         cluster_center: center,
         lattice_distance_m: f64::from(s) * f64::from(c.lattice_m),
-        recovery: root != IVec3::ZERO,
-    })
-}
-
-/// The lattice node a recovery move from `start` goes to: the nearest node within
-/// `root_recovery_m` that is `free` and that the box (`half`) reaches in a straight move whose
-/// sweep beyond the start box is free (ties in offset order); `None` when there is none.
-fn recovery_root(
-    map: &VoxelMap,
-    start: Vec3,
-    half: Vec3,
-    c: &FrontierConfig,
-    mut free: impl FnMut(IVec3) -> bool,
-) -> Option<IVec3> {
-    let reach = (c.root_recovery_m / c.lattice_m).floor() as i32;
-    let mut offsets: Vec<IVec3> = (-reach..=reach)
-        .flat_map(|z| {
-            (-reach..=reach).flat_map(move |y| (-reach..=reach).map(move |x| IVec3::new(x, y, z)))
-        })
-        .filter(|n| *n != IVec3::ZERO && n.as_vec3().length() * c.lattice_m <= c.root_recovery_m)
-        .collect();
-    offsets.sort_by_key(|n| n.length_squared());
-    offsets.into_iter().find(|n| {
-        free(*n) && map.segment_free_beyond_start(start, start + n.as_vec3() * c.lattice_m, half)
     })
 }
 
@@ -419,7 +372,6 @@ mod tests {
             Vec3::new(2.0, 1.0, 1.0),
             Vec3::new(0.6, 0.6, 0.3),
             c,
-            false,
             stats,
         )
     }
@@ -449,37 +401,6 @@ mod tests {
         }
         // Shortcutting keeps the corner: a handful of waypoints, not hundreds of nodes.
         assert!(t.path.len() <= 6, "{:?}", t.path);
-    }
-
-    #[test]
-    fn a_robot_box_touching_the_wall_starts_the_search_from_the_nearest_free_node() {
-        let map = l_map(|p| p.y > 10.0);
-        let trail = SensorTrail::new(0.5, 3.0);
-        let half = Vec3::new(0.6, 0.6, 0.3);
-        // 0.55 m from the y = 0 wall: the box reaches into the wall's voxels.
-        let start = Vec3::new(2.0, 0.55, 1.0);
-        assert!(!map.box_free(start, half));
-        let c = FrontierConfig::default();
-        let mut stats = FrontierSearchStats::default();
-        let clusters = live_clusters(&map, &trail, &c, &mut stats);
-        let t = best_target(&map, &clusters, start, half, &c, true, &mut stats).expect("a target");
-        // The recovery step first: one lattice step away from the wall, then free flight.
-        assert_eq!(t.path[0], start);
-        assert!(
-            t.path[1].distance(start + Vec3::new(0.0, 0.4, 0.0)) < 1e-5,
-            "{t:?}"
-        );
-        for w in t.path[1..].windows(2) {
-            assert!(map.segment_free(w[0], w[1], half), "{:?}", w);
-        }
-        let off = FrontierConfig {
-            root_recovery_m: 0.0,
-            ..FrontierConfig::default()
-        };
-        assert!(best_target(&map, &clusters, start, half, &off, true, &mut stats).is_none());
-        // Inside the wall there is nothing to recover to: no start, no target.
-        let buried = Vec3::new(2.0, -1.5, 1.0);
-        assert!(best_target(&map, &clusters, buried, half, &c, true, &mut stats).is_none());
     }
 
     #[test]

@@ -8,7 +8,8 @@
 //! 1. snapshot the map around the local box (`voxmap::DenseGrid`, O(1) box checks; unknown
 //!    and occupied both block). If the robot's own box is not free, its unknown voxels are set
 //!    free in the map first (gbplanner's `augmentFreeBox`: a level LiDAR cannot see right above
-//!    and below itself);
+//!    and below itself). If no box size is free even so, the round is a short straight move,
+//!    yaw held, out of the occupied margin ([`recovery`], our addition);
 //! 2. build the RRG from the robot position ([`rrg`]); if no vertex can be added, retry with
 //!    the relaxed robot boxes. The sampling box is gbplanner1's local box around the robot,
 //!    its z half extent grown with planar distance by `local_slope_deg` (our addition, so
@@ -43,6 +44,7 @@ pub mod frontier;
 pub mod gain;
 pub mod global;
 pub mod graph;
+pub mod recovery;
 pub mod rrg;
 pub mod scoring;
 pub mod synthetic;
@@ -105,6 +107,10 @@ pub struct IterationTiming {
     pub map_frontier: Option<FrontierSearchStats>,
     /// Unknown voxels of the sensor's blind collar set free this round ([`blind`]).
     pub collar_cleared_voxels: usize,
+    /// Length of this round's recovery move [m] ([`recovery`]); 0 when there was none.
+    pub recovery_m: f64,
+    /// Which planning box the recovery move freed (0 = extended, then the relaxed sizes).
+    pub recovery_box_level: usize,
 }
 
 impl IterationTiming {
@@ -132,6 +138,15 @@ impl IterationTiming {
             (self.collar_cleared_voxels > 0)
                 .then_some(("collar_cleared_voxels", self.collar_cleared_voxels as f64)),
         )
+        .chain(
+            (self.recovery_m > 0.0)
+                .then_some([
+                    ("recovery_m", self.recovery_m),
+                    ("recovery_box_level", self.recovery_box_level as f64),
+                ])
+                .into_iter()
+                .flatten(),
+        )
         .chain(self.map_frontier.iter().flat_map(|f| {
             [
                 ("map_frontier_s", self.map_frontier_s),
@@ -158,6 +173,9 @@ pub enum PlanKind {
     Global,
     /// Flying to view a map frontier (free voxels bordering unknown space; [`frontier`]).
     MapFrontier,
+    /// A short move out of the occupied margin: no box fitted where the robot stopped
+    /// ([`recovery`]).
+    Recovery,
     /// Exploration complete.
     Done,
     /// No path at all (an error was returned).
@@ -529,33 +547,24 @@ impl GbPlanner {
         let mut found = None;
         let mut stats = FrontierSearchStats::default();
         let clusters = frontier::live_clusters(&self.map, &self.trail, fc, &mut stats);
-        // Every box size from the robot itself first; a recovery move only if none finds one.
-        let passes: &[bool] = if fc.root_recovery_m > 0.0 {
-            &[false, true]
-        } else {
-            &[false]
-        };
-        'search: for recover in passes {
-            for size in levels {
-                if clusters.is_empty() {
-                    break 'search;
-                }
-                let target = frontier::best_target(
-                    &self.map,
-                    &clusters,
-                    root,
-                    Self::half(*size),
-                    fc,
-                    *recover,
-                    &mut stats,
-                );
-                let length_m: f32 = target.as_ref().map_or(0.0, |target| {
-                    target.path.windows(2).map(|w| w[0].distance(w[1])).sum()
-                });
-                if target.is_some() && f64::from(length_m) > self.config.path_length_min_m {
-                    found = target;
-                    break 'search;
-                }
+        for size in levels {
+            if clusters.is_empty() {
+                break;
+            }
+            let target = frontier::best_target(
+                &self.map,
+                &clusters,
+                root,
+                Self::half(*size),
+                fc,
+                &mut stats,
+            );
+            let length_m: f32 = target.as_ref().map_or(0.0, |target| {
+                target.path.windows(2).map(|w| w[0].distance(w[1])).sum()
+            });
+            if target.is_some() && f64::from(length_m) > self.config.path_length_min_m {
+                found = target;
+                break;
             }
         }
         t.map_frontier = Some(stats);
@@ -573,6 +582,42 @@ impl GbPlanner {
             prev = g;
         }
         prev
+    }
+
+    /// The stuck root ([`recovery`]): with no box size free where the robot is, the round is
+    /// a straight move, yaw held, out of the occupied margin. The move is not box-free at its
+    /// start, so it joins no global edge: the next root links to the graph by its own checks.
+    fn stuck_root(
+        &mut self,
+        root: Vec3,
+        yaw_rad: f64,
+        levels: &[[f32; 3]],
+        mut t: IterationTiming,
+        t_start: Instant,
+    ) -> Option<Plan> {
+        let reach_m = self.config.root_recovery_m;
+        let halves: Vec<Vec3> = levels.iter().map(|b| Self::half(*b)).collect();
+        if reach_m <= 0.0 || halves.iter().any(|h| self.map.box_free(root, *h)) {
+            return None;
+        }
+        let (target, level) =
+            recovery::recovery_target(&self.map, root, &halves, reach_m, self.map.voxel_m())?;
+        t.recovery_m = f64::from(target.distance(root));
+        t.recovery_box_level = level;
+        self.last_end = None;
+        let path = [root, target]
+            .iter()
+            .map(|p| Waypoint {
+                position_m: p.as_dvec3(),
+                yaw_rad,
+            })
+            .collect();
+        self.finish(t, t_start, PlanKind::Recovery);
+        Some(Plan {
+            path,
+            stats: self.timing.stats(),
+            ..Plan::default()
+        })
     }
 
     fn finish(&mut self, t: IterationTiming, t_start: Instant, kind: PlanKind) {
@@ -608,6 +653,9 @@ impl Planner for GbPlanner {
         // 1. Snapshot (after clearing the robot's own box, as gbplanner's reset()).
         let t0 = Instant::now();
         self.clear_robot_box(root, first_half);
+        if let Some(plan) = self.stuck_root(root, obs.pose.yaw_rad, &levels, t, t_start) {
+            return Ok(plan);
+        }
         let margin = max_half + Vec3::splat(2.0 * c.map.voxel_m);
         let local = Vec3::from_array(c.sampling_half_extents_m());
         let mut space = self.map.dense(root - local - margin, root + local + margin);
@@ -795,13 +843,7 @@ impl Planner for GbPlanner {
             if (finished || local_path.is_none())
                 && let Some(target) = self.map_frontier_target(root, &levels, &mut t)
             {
-                // A recovery leg is not box-free: the chain starts after it, unjoined.
-                self.last_end = Some(if target.recovery {
-                    let first = self.global.add(target.path[1], false, 0.0);
-                    self.chain_into_global(first, &target.path[2..])
-                } else {
-                    self.chain_into_global(root_global, &target.path[1..])
-                });
+                self.last_end = Some(self.chain_into_global(root_global, &target.path[1..]));
                 let path = Self::waypoints(&target.path, obs.pose.yaw_rad);
                 self.finish(t, t_start, PlanKind::MapFrontier);
                 return Ok(Plan {

@@ -129,13 +129,10 @@ fn bad_configurations_are_rejected_at_construction() {
         ),
         (
             GbConfig {
-                frontiers: FrontierConfig {
-                    root_recovery_m: 2.0,
-                    ..FrontierConfig::default()
-                },
+                root_recovery_m: 2.0,
                 ..GbConfig::default()
             },
-            "frontiers.root_recovery_m",
+            "root_recovery_m",
         ),
         (
             GbConfig {
@@ -608,16 +605,13 @@ fn the_far_leg_of_a_corner_beyond_the_gain_rays_is_explored() {
 #[test]
 fn the_far_leg_of_a_corner_is_explored_with_seed_3() {
     // With seed 3 the vehicle stops 27 m up the second leg with its box in the occupied
-    // margin of the wall: no local graph has a root there, and before `root_recovery_m` the
-    // frontier search had no start either, so `done` fired 0 m into the third leg.
+    // margin of the wall: no local graph has a root there, and without `root_recovery_m` the
+    // frontier search has no start either, so `done` fires 0 m into the third leg.
     let (_, fixed) = corner_missions(3);
     assert!(fixed.0 > 30.0, "only {:.1} m into the third leg", fixed.0);
     assert_eq!(fixed.1, Some(true), "did not finish");
     let no_recovery = GbConfig {
-        frontiers: FrontierConfig {
-            root_recovery_m: 0.0,
-            ..FrontierConfig::default()
-        },
+        root_recovery_m: 0.0,
         ..GbConfig::default()
     };
     let pose = planning::Pose::new(DVec3::new(20.0, 0.0, 0.0), 0.0);
