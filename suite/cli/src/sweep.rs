@@ -343,7 +343,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
 }
 
 /// The result already in `dir`, if it was written whole by an episode with the same scenario
-/// file, planner, planner configuration, seed and episode configuration (then the sweep keeps
+/// file (and mesh file), planner, planner configuration, seed and episode configuration (then the sweep keeps
 /// it instead of flying the run again).
 fn finished(
     dir: &Path,
@@ -357,6 +357,7 @@ fn finished(
         && r.planner == planner
         && r.seed == setup.seed
         && r.scenario.file_hash == setup.scenario.file_hash
+        && r.scenario.mesh_file_hash == setup.scenario.mesh_file_hash
         && r.planner_config == setup.planner_config
         && r.model_hash == setup.model_hash
         && r.config == *config)

@@ -16,7 +16,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GapConfig {
-    /// Robot box, full size x, y, z [m] (the paper's 1.4 x 1.4 x 0.5).
+    /// Robot box, full size x, y, z [m] (default: [`planning::RobotBox`], the paper's
+    /// 1.4 x 1.4 x 0.5, the box the simulator tests collisions with).
     pub robot_size_m: [f64; 3],
     /// Clearance added on each side of the box, laterally and vertically [m].
     pub margin_m: f64,
@@ -37,7 +38,7 @@ pub struct GapConfig {
 impl Default for GapConfig {
     fn default() -> Self {
         GapConfig {
-            robot_size_m: [1.4, 1.4, 0.5],
+            robot_size_m: planning::RobotBox::default().size_m,
             margin_m: 0.3,
             step_m: 2.0,
             azimuth_step_deg: 2.0,

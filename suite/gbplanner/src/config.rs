@@ -3,6 +3,10 @@
 
 use serde::{Deserialize, Serialize};
 
+/// RNG streams reserved per planning round: graph build `k` of round `i` samples from stream
+/// `64 i + k`, so a round may make at most 63 builds ([`GbConfig::builds_per_round_max`]).
+pub const BUILDS_PER_ROUND: u64 = 64;
+
 /// Every tunable of the expert. Defaults are the gbplanner1 m100 (mine) values; where we chose
 /// an interpretation, the field's doc says so.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -97,7 +101,8 @@ pub struct GbConfig {
     /// A best path whose direction is more than this off the exploring direction is
     /// "backward" [deg] (kDiffAngleForwardThres = (pi + pi/3) / 2 = 120 deg).
     pub backward_threshold_deg: f64,
-    /// Graph rebuilds (fresh samples) tried when the best path is backward before accepting it.
+    /// Graph rebuilds (fresh samples) tried when the best path is backward before accepting it
+    /// (1; with the box levels bounded by [`BUILDS_PER_ROUND`]).
     pub backward_replans: usize,
     /// The chosen path is cut once its length passes this [m] (`traverse_length_max`: 7).
     pub traverse_length_max_m: f64,
@@ -223,6 +228,12 @@ impl GbConfig {
         std::array::from_fn(|i| self.robot_size_m[i] + self.robot_extension_m[i])
     }
 
+    /// The most graph builds one round can make: every box size before and after the blind
+    /// collar is cleared, then the backward rebuilds.
+    pub fn builds_per_round_max(&self) -> usize {
+        2 * (1 + self.relaxed_box_sizes_m.len()) + self.backward_replans
+    }
+
     /// The longest recovery move allowed: the extended box's largest side [m].
     fn recovery_reach_max_m(&self) -> f32 {
         self.planning_box_m().into_iter().fold(0.0, f32::max)
@@ -309,6 +320,17 @@ impl GbConfig {
             .all(|x| *x >= 0.0 && x.is_finite())
         {
             return Err(invalid("robot_extension_m", "must be >= 0 on every axis"));
+        }
+        if self.builds_per_round_max() >= BUILDS_PER_ROUND as usize {
+            return Err(invalid(
+                "backward_replans",
+                format!(
+                    "and relaxed_box_sizes_m allow {} graph builds per round (each box size \
+                     twice, then the backward rebuilds); at most {} fit the per-round RNG streams",
+                    self.builds_per_round_max(),
+                    BUILDS_PER_ROUND - 1
+                ),
+            ));
         }
         for b in self.box_levels_m() {
             if !all_positive(&b) {

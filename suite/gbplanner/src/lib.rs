@@ -45,19 +45,19 @@ pub mod gain;
 pub mod global;
 pub mod graph;
 pub mod recovery;
+mod round;
 pub mod rrg;
 pub mod scoring;
 pub mod synthetic;
+pub mod timing;
 
-use std::collections::BTreeMap;
 use std::time::Instant;
 
 use glam::{DVec3, IVec3, Vec3};
 use planning::DebugView;
-use planning::{CandidatePath, Observation, Plan, PlanError, Planner, Scan, Waypoint, wrap_angle};
+use planning::{Observation, Plan, PlanError, Planner, Scan, Waypoint, wrap_angle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 use voxmap::{VoxelMap, VoxelState};
 
 pub use collision::{CollisionGrid, FreeSpace};
@@ -67,120 +67,7 @@ pub use gain::{GainModel, VolumetricGain};
 pub use global::GlobalGraph;
 pub use graph::{Graph, ShortestPaths};
 pub use scoring::{ScoreParams, ScoredPath};
-
-/// Where one planning round spent its time (wall clock, diagnostics only; no decision uses it).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct IterationTiming {
-    /// Map snapshots (dense copies + summed-area tables) [s].
-    pub snapshot_s: f64,
-    /// Graph building, collision checks included [s].
-    pub graph_build_s: f64,
-    /// Time inside box and swept-box checks [s].
-    pub collision_checks_s: f64,
-    /// Volumetric gain of local vertices [s].
-    pub gain_s: f64,
-    /// Dijkstra and path scoring [s].
-    pub scoring_s: f64,
-    /// Global graph upkeep: frontier re-evaluation, insertion, repositioning search [s].
-    pub global_s: f64,
-    /// Map-frontier search (extraction, clustering, lattice search) [s]; 0 when not run.
-    pub map_frontier_s: f64,
-    /// The whole round [s].
-    pub total_s: f64,
-    /// Vertices of the local graph that was scored.
-    pub graph_vertices: usize,
-    /// Edges of that graph.
-    pub graph_edges: usize,
-    /// Graph builds this round (relaxed boxes and backward replans add builds).
-    pub graph_builds: usize,
-    /// Allocated map blocks.
-    pub map_blocks: usize,
-    /// Vertices of the global graph.
-    pub global_vertices: usize,
-    /// Frontiers left in the global graph.
-    pub global_frontiers: usize,
-    /// Most unknown voxels any local vertex's rays saw.
-    pub max_vertex_unknown: u32,
-    /// Most unknown voxels any vertex of the chosen local path saw.
-    pub best_path_unknown: u32,
-    /// The map-frontier search of this round, if one ran.
-    pub map_frontier: Option<FrontierSearchStats>,
-    /// Unknown voxels of the sensor's blind collar set free this round ([`blind`]).
-    pub collar_cleared_voxels: usize,
-    /// Length of this round's recovery move [m] ([`recovery`]); 0 when there was none.
-    pub recovery_m: f64,
-    /// Which planning box the recovery move freed (0 = extended, then the relaxed sizes).
-    pub recovery_box_level: usize,
-}
-
-impl IterationTiming {
-    /// The figures by name, for `Plan::stats` (times in seconds, `_s` suffix).
-    pub fn stats(&self) -> BTreeMap<String, f64> {
-        [
-            ("snapshot_s", self.snapshot_s),
-            ("graph_build_s", self.graph_build_s),
-            ("collision_checks_s", self.collision_checks_s),
-            ("gain_s", self.gain_s),
-            ("scoring_s", self.scoring_s),
-            ("global_s", self.global_s),
-            ("total_s", self.total_s),
-            ("graph_vertices", self.graph_vertices as f64),
-            ("graph_edges", self.graph_edges as f64),
-            ("graph_builds", self.graph_builds as f64),
-            ("map_blocks", self.map_blocks as f64),
-            ("global_vertices", self.global_vertices as f64),
-            ("global_frontiers", self.global_frontiers as f64),
-            ("max_vertex_unknown", f64::from(self.max_vertex_unknown)),
-            ("best_path_unknown", f64::from(self.best_path_unknown)),
-        ]
-        .into_iter()
-        .chain(
-            (self.collar_cleared_voxels > 0)
-                .then_some(("collar_cleared_voxels", self.collar_cleared_voxels as f64)),
-        )
-        .chain(
-            (self.recovery_m > 0.0)
-                .then_some([
-                    ("recovery_m", self.recovery_m),
-                    ("recovery_box_level", self.recovery_box_level as f64),
-                ])
-                .into_iter()
-                .flatten(),
-        )
-        .chain(self.map_frontier.iter().flat_map(|f| {
-            [
-                ("map_frontier_s", self.map_frontier_s),
-                ("map_frontier_voxels", f.frontier_voxels as f64),
-                ("map_frontier_live_voxels", f.live_voxels as f64),
-                ("map_frontier_clusters", f.clusters as f64),
-                ("map_frontier_reachable", f.reachable_clusters as f64),
-                ("map_frontier_nodes", f.nodes as f64),
-            ]
-        }))
-        .map(|(k, v)| (k.to_string(), v))
-        .collect()
-    }
-}
-
-/// What kind of path the last round returned.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum PlanKind {
-    /// Best local path, forward.
-    LocalForward,
-    /// Best local path, backward (no forward alternative after replanning).
-    LocalBackward,
-    /// Repositioning through the global graph.
-    Global,
-    /// Flying to view a map frontier (free voxels bordering unknown space; [`frontier`]).
-    MapFrontier,
-    /// A short move out of the occupied margin: no box fitted where the robot stopped
-    /// ([`recovery`]).
-    Recovery,
-    /// Exploration complete.
-    Done,
-    /// No path at all (an error was returned).
-    Failed,
-}
+pub use timing::{IterationTiming, PlanKind};
 
 /// One evaluated local graph.
 struct LocalRound {
@@ -303,9 +190,18 @@ impl GbPlanner {
         }
     }
 
+    /// The sampling RNG of graph build `build` of this round: stream
+    /// `iteration * BUILDS_PER_ROUND + build`, one stream per build and no two builds of the
+    /// mission sharing one, because the config check bounds the builds of a round
+    /// ([`config::BUILDS_PER_ROUND`]).
     fn rng(&self, build: u64) -> ChaCha8Rng {
+        debug_assert!(build < config::BUILDS_PER_ROUND);
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        rng.set_stream(self.iteration.wrapping_mul(64).wrapping_add(build));
+        rng.set_stream(
+            self.iteration
+                .wrapping_mul(config::BUILDS_PER_ROUND)
+                .wrapping_add(build),
+        );
         rng
     }
 
@@ -633,267 +529,7 @@ impl GbPlanner {
 
 impl Planner for GbPlanner {
     fn plan(&mut self, obs: &Observation<'_>) -> Result<Plan, PlanError> {
-        let t_start = Instant::now();
-        let mut t = IterationTiming::default();
-        self.iteration += 1;
-        let c = self.config.clone();
-        let root = obs.pose.position_m.as_vec3();
-        let exploring = *self.exploring_rad.get_or_insert(obs.pose.yaw_rad);
-        let levels = c.box_levels_m();
-        let first_half = Self::half(levels[0]);
-        let min_half = levels
-            .iter()
-            .map(|b| Self::half(*b))
-            .fold(first_half, Vec3::min);
-        let max_half = levels
-            .iter()
-            .map(|b| Self::half(*b))
-            .fold(first_half, Vec3::max);
-
-        // 1. Snapshot (after clearing the robot's own box, as gbplanner's reset()).
-        let t0 = Instant::now();
-        self.clear_robot_box(root, first_half);
-        if let Some(plan) = self.stuck_root(root, obs.pose.yaw_rad, &levels, t, t_start) {
-            return Ok(plan);
-        }
-        let margin = max_half + Vec3::splat(2.0 * c.map.voxel_m);
-        let local = Vec3::from_array(c.sampling_half_extents_m());
-        let mut space = self.map.dense(root - local - margin, root + local + margin);
-        t.snapshot_s += t0.elapsed().as_secs_f64();
-
-        // Global graph: where we plan from, joined to where the last plan ended.
-        let t0 = Instant::now();
-        let root_global = self.global.add(root, false, 0.0);
-        if let Some(prev) = self.last_end {
-            self.global.connect(prev, root_global);
-        }
-        self.global
-            .link_neighbours(root_global, c.neighbour_radius_m, &space, min_half);
-        self.global.visit(root);
-        t.global_s += t0.elapsed().as_secs_f64();
-
-        // 2-4. Local graph, relaxing the box while nothing can be added.
-        let mut build = 0u64;
-        let mut round = None;
-        let mut half = first_half;
-        for size in &levels {
-            half = Self::half(*size);
-            let r = self.local_round(&space, root, half, build, exploring, &mut t);
-            build += 1;
-            if r.graph.len() > 1 {
-                round = Some(r);
-                break;
-            }
-        }
-        // Nothing flyable leaves the root with any box: the fan's blind collar ([`blind`]).
-        let flyable = |r: &Option<LocalRound>| {
-            r.as_ref().is_some_and(|r| {
-                r.best
-                    .is_some_and(|b| r.paths[b].length_m > c.path_length_min_m)
-            })
-        };
-        if !flyable(&round)
-            && c.blind_collar_radius_m > 0.0
-            && let Some(scan) = obs.scans.last()
-        {
-            let t0 = Instant::now();
-            let cleared = blind::clear_collar(
-                &mut self.map,
-                scan,
-                c.blind_collar_radius_m,
-                c.blind_collar_band_m,
-            );
-            t.collar_cleared_voxels = cleared.cleared_voxels;
-            space = self.map.dense(root - local - margin, root + local + margin);
-            t.snapshot_s += t0.elapsed().as_secs_f64();
-            if cleared.cleared_voxels > 0 {
-                for size in &levels {
-                    let h = Self::half(*size);
-                    let r = Some(self.local_round(&space, root, h, build, exploring, &mut t));
-                    build += 1;
-                    if flyable(&r) {
-                        half = h;
-                        round = r;
-                        break;
-                    }
-                }
-            }
-        }
-        let mut backward = false;
-        if let Some(r) = round.as_mut() {
-            let mut best_backward = r
-                .best
-                .is_some_and(|b| self.is_backward(&r.paths[b], exploring));
-            let mut replans = 0;
-            while best_backward && replans < c.backward_replans {
-                replans += 1;
-                let again = self.local_round(&space, root, half, build, exploring, &mut t);
-                build += 1;
-                let again_backward = again
-                    .best
-                    .is_some_and(|b| self.is_backward(&again.paths[b], exploring));
-                if again.best.is_some() && !again_backward {
-                    *r = again;
-                    best_backward = false;
-                }
-            }
-            backward = best_backward;
-        }
-
-        // 5. Frontier bookkeeping and the global trigger.
-        let t0 = Instant::now();
-        let before = self.global.len();
-        let local_frontier = round
-            .as_ref()
-            .is_some_and(|r| r.paths.iter().any(|p| p.has_frontier));
-        if local_frontier {
-            self.no_frontier_rounds = self.no_frontier_rounds.saturating_sub(1);
-        } else {
-            self.no_frontier_rounds += 1;
-        }
-        if let Some(r) = round.as_ref() {
-            if r.best.is_some() {
-                self.add_frontiers(r, root_global);
-            }
-            t.graph_vertices = r.graph.len();
-            t.max_vertex_unknown = r.gains.iter().map(|g| g.unknown).max().unwrap_or(0);
-            t.best_path_unknown = r.best.map_or(0, |b| {
-                r.paths[b]
-                    .vertices
-                    .iter()
-                    .map(|v| r.gains[*v as usize].unknown)
-                    .max()
-                    .unwrap_or(0)
-            });
-            t.graph_edges = r.graph.edge_count();
-        }
-        self.recheck_frontiers(before);
-        t.global_s += t0.elapsed().as_secs_f64();
-        self.last_graph = round.as_ref().map(|r| r.graph.clone());
-
-        let candidates: Vec<CandidatePath> = round
-            .as_ref()
-            .map(|r| {
-                r.paths
-                    .iter()
-                    .map(|p| {
-                        let pts: Vec<Vec3> =
-                            p.vertices.iter().map(|v| r.graph.position(*v)).collect();
-                        CandidatePath {
-                            waypoints: Self::waypoints(&pts, obs.pose.yaw_rad),
-                            gain: p.score,
-                            length_m: p.length_m,
-                        }
-                    })
-                    .collect()
-            })
-            .unwrap_or_default();
-
-        // The local path to fly, if any.
-        let local_path: Option<Vec<Vec3>> = round.as_ref().and_then(|r| {
-            let b = r.best?;
-            let pts: Vec<Vec3> = r.paths[b]
-                .vertices
-                .iter()
-                .map(|v| r.graph.position(*v))
-                .collect();
-            let n = scoring::cut_len(&pts, c.traverse_length_max_m);
-            let pts = pts[..n].to_vec();
-            let len: f64 = pts.windows(2).map(|w| f64::from(w[0].distance(w[1]))).sum();
-            (len > c.path_length_min_m).then_some(pts)
-        });
-
-        // Exploration gain left on the chosen local path (unknown space its vertices see).
-        let local_gain = local_path.is_some()
-            && round.as_ref().is_some_and(|r| {
-                r.best.is_some_and(|b| {
-                    r.paths[b]
-                        .vertices
-                        .iter()
-                        .any(|v| self.model.has_gain(&r.gains[*v as usize]))
-                })
-            });
-        if self.no_frontier_rounds >= c.global_trigger_rounds && local_gain {
-            // gbplanner1 resets its low-gain counter when it triggers; while the best local
-            // path still has gain we keep exploring locally instead of repositioning.
-            self.no_frontier_rounds = 0;
-        }
-        if self.no_frontier_rounds >= c.global_trigger_rounds || local_path.is_none() {
-            let t0 = Instant::now();
-            let global = self.global.best_frontier_path(
-                root_global,
-                c.global_distance_penalty_per_m,
-                c.path_length_min_m,
-            );
-            t.global_s += t0.elapsed().as_secs_f64();
-            if let Some(g) = global {
-                self.no_frontier_rounds = 0;
-                self.last_end = g.vertices.last().copied();
-                let path = Self::waypoints(&g.points, obs.pose.yaw_rad);
-                self.finish(t, t_start, PlanKind::Global);
-                return Ok(Plan {
-                    path,
-                    candidates,
-                    stats: self.timing.stats(),
-                    ..Plan::default()
-                });
-            }
-            self.no_frontier_rounds = 0;
-            let finished = self.global.ever_had_frontier() && !local_gain;
-            if (finished || local_path.is_none())
-                && let Some(target) = self.map_frontier_target(root, &levels, &mut t)
-            {
-                self.last_end = Some(self.chain_into_global(root_global, &target.path[1..]));
-                let path = Self::waypoints(&target.path, obs.pose.yaw_rad);
-                self.finish(t, t_start, PlanKind::MapFrontier);
-                return Ok(Plan {
-                    path,
-                    candidates,
-                    stats: self.timing.stats(),
-                    ..Plan::default()
-                });
-            }
-            if finished {
-                self.last_end = Some(root_global);
-                self.finish(t, t_start, PlanKind::Done);
-                return Ok(Plan {
-                    done: true,
-                    candidates,
-                    stats: self.timing.stats(),
-                    ..Plan::default()
-                });
-            }
-            if local_path.is_none() {
-                self.last_end = Some(root_global);
-                self.finish(t, t_start, PlanKind::Failed);
-                let what = if c.frontiers.enabled {
-                    "no global frontier and no reachable map frontier"
-                } else {
-                    "no frontier was ever found"
-                };
-                return Err(PlanError::NoPath(format!(
-                    "no local path from {:.2?} and {what}",
-                    root.to_array()
-                )));
-            }
-        }
-
-        // 6. Fly the local best; its vertices join the global graph.
-        let pts = local_path.unwrap_or_default();
-        self.last_end = Some(self.chain_into_global(root_global, &pts[1..]));
-        let path = Self::waypoints(&pts, obs.pose.yaw_rad);
-        let kind = if backward {
-            PlanKind::LocalBackward
-        } else {
-            PlanKind::LocalForward
-        };
-        self.finish(t, t_start, kind);
-        Ok(Plan {
-            path,
-            candidates,
-            stats: self.timing.stats(),
-            ..Plan::default()
-        })
+        self.plan_round(obs)
     }
 
     fn observe(&mut self, scan: &Scan) {

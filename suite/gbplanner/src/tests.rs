@@ -129,6 +129,13 @@ fn bad_configurations_are_rejected_at_construction() {
         ),
         (
             GbConfig {
+                backward_replans: 58,
+                ..GbConfig::default()
+            },
+            "backward_replans",
+        ),
+        (
+            GbConfig {
                 root_recovery_m: 2.0,
                 ..GbConfig::default()
             },

@@ -6,8 +6,10 @@
 
 pub mod frames;
 pub mod planner;
+pub mod robot;
 pub mod scan;
 
 pub use frames::{Pose, Waypoint, wrap_angle};
 pub use planner::{CandidatePath, DebugView, Observation, Plan, PlanError, Planner};
+pub use robot::RobotBox;
 pub use scan::Scan;

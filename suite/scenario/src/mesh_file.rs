@@ -53,12 +53,13 @@ struct RawMesh {
     triangles: Vec<[usize; 3]>,
 }
 
-/// Read `mesh` (named by the scenario file `scenario`), transform, weld and check it.
+/// Read `mesh` (named by the scenario file `scenario`), transform, weld and check it; with
+/// the blake3 (hex) of the bytes read.
 pub fn load_mesh(
     scenario: &Path,
     mesh: &Path,
     transform: &MeshTransform,
-) -> Result<SurfaceMesh, ScenarioError> {
+) -> Result<(SurfaceMesh, String), ScenarioError> {
     let err = |message: String| ScenarioError::Mesh {
         scenario: scenario.to_path_buf(),
         mesh: mesh.to_path_buf(),
@@ -92,7 +93,8 @@ pub fn load_mesh(
         _ => read_ply(&bytes),
     }
     .map_err(|m| err(format!("cannot parse the {} file: {m}", ext.to_uppercase())))?;
-    finish(raw, transform).map_err(err)
+    let hash = blake3::hash(&bytes).to_hex().to_string();
+    Ok((finish(raw, transform).map_err(err)?, hash))
 }
 
 /// Parse a mesh from bytes without a file (used by tests and tools); `ext` is `obj`, `stl` or

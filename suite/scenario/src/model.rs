@@ -154,6 +154,8 @@ pub struct Roughness {
 pub struct MeshWorld {
     /// The file the mesh came from (resolved against the scenario's folder).
     pub file: PathBuf,
+    /// blake3 of the mesh file's bytes as read (hex), recorded with every result.
+    pub file_hash: String,
     /// The mesh in world coordinates (scale and transform applied).
     pub mesh: SurfaceMesh,
 }

@@ -528,8 +528,12 @@ impl Checker<'_> {
             rotation_rad,
             translation_m,
         };
-        let mesh = mesh_file::load_mesh(self.file, &file, &transform)?;
-        Ok(MeshWorld { file, mesh })
+        let (mesh, file_hash) = mesh_file::load_mesh(self.file, &file, &transform)?;
+        Ok(MeshWorld {
+            file,
+            file_hash,
+            mesh,
+        })
     }
 }
 

@@ -123,6 +123,9 @@ fn assert_box_transformed(path: &Path) {
         assert!((hi[k] - want_hi[k]).abs() < 1e-5, "{hi:?}");
     }
     assert!(m.file.is_file(), "{}", m.file.display());
+    // The mesh's own bytes are hashed for the result's provenance.
+    let bytes = std::fs::read(&m.file).unwrap();
+    assert_eq!(m.file_hash, blake3::hash(&bytes).to_hex().to_string());
 }
 
 #[test]

@@ -147,6 +147,10 @@ impl<'a> EpisodeSetup<'a> {
                 name: scenario.name.clone(),
                 file: scenario.path.display().to_string(),
                 file_hash,
+                mesh_file_hash: match &scenario.world {
+                    scenario::WorldSpec::Mesh(m) => Some(m.file_hash.clone()),
+                    scenario::WorldSpec::Tunnels(_) => None,
+                },
                 mission_budget_s: scenario.mission_budget_s,
                 interior_volume_m3: 0.0,
                 mesh_triangles: world.triangle_count(),

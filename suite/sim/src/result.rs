@@ -173,6 +173,9 @@ pub struct ScenarioInfo {
     pub file: String,
     /// blake3 of the scenario file's bytes.
     pub file_hash: String,
+    /// blake3 of the mesh file a mesh world reads (`null` for a tunnel world).
+    #[serde(default)]
+    pub mesh_file_hash: Option<String>,
     /// Mission budget used [s].
     pub mission_budget_s: f64,
     /// Interior volume of the world on the coverage grid [m³].

@@ -6,10 +6,10 @@ use parry3d::math::Pose as ParryPose;
 use parry3d::query::{Ray, RayCast};
 use parry3d::shape::{Cuboid, TriMesh};
 use scenario::{Scenario, ScenarioError, SurfaceMesh};
-use serde::{Deserialize, Serialize};
 
 use crate::bvh::BvhCaster;
 use planning::Pose;
+pub use planning::RobotBox;
 
 /// Anything that can answer "how far along this ray is the first surface?".
 ///
@@ -18,22 +18,6 @@ use planning::Pose;
 pub trait RayCaster: Sync {
     /// Distance [m] along the unit direction `dir` to the first surface within `max_m`.
     fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<f32>;
-}
-
-/// The robot's collision box, centred on the body origin and yawed with it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RobotBox {
-    /// Full size along body x, y, z [m]; the paper's training robot is 1.4 x 1.4 x 0.5.
-    pub size_m: [f64; 3],
-}
-
-impl Default for RobotBox {
-    fn default() -> Self {
-        RobotBox {
-            size_m: [1.4, 1.4, 0.5],
-        }
-    }
 }
 
 /// Why a world could not be built from a scenario.
