@@ -45,20 +45,53 @@ enum Command {
     Model(model::ModelCommand),
 }
 
-/// An error that is the user's input, not the program's failure (exit status 2).
+/// An error that is the user's input, not the program's failure (exit status 2). Library
+/// errors about a file or value the user gave are wrapped where the input is read, keeping
+/// the library's error as the source; `main` looks for this one type in the chain.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct BadInput(pub String);
+pub enum BadInput {
+    /// A check of the command line itself.
+    #[error("{0}")]
+    Message(String),
+    /// A library's error about the user's input, as it is.
+    #[error(transparent)]
+    Of(Box<dyn std::error::Error + Send + Sync>),
+    /// A library's error about the user's input, after what was being read.
+    #[error("{context}")]
+    At {
+        /// What was being read (a file name, a flag).
+        context: String,
+        /// The error that found the fault.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+impl BadInput {
+    /// A command-line check's message.
+    pub fn msg(m: impl Into<String>) -> Self {
+        BadInput::Message(m.into())
+    }
+
+    /// `e` is about the user's input.
+    pub fn of(e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        BadInput::Of(Box::new(e))
+    }
+
+    /// `e` is about the user's input named by `context`.
+    pub fn at(
+        context: impl Into<String>,
+        e: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
+        BadInput::At {
+            context: context.into(),
+            source: Box::new(e),
+        }
+    }
+}
 
 fn is_bad_input(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.is::<scenario::ScenarioError>()
-            || c.is::<BadInput>()
-            || matches!(
-                c.downcast_ref::<world::WorldError>(),
-                Some(world::WorldError::Scenario(_))
-            )
-    })
+    e.chain().any(|c| c.is::<BadInput>())
 }
 
 fn main() -> ExitCode {
@@ -91,8 +124,11 @@ fn main() -> ExitCode {
 
 /// Loads a scenario and builds its world (which checks the start pose).
 pub fn load_world(file: &std::path::Path) -> anyhow::Result<(scenario::Scenario, world::World)> {
-    let scenario = scenario::load(file)?;
-    let world = world::World::from_scenario(&scenario, &world::RobotBox::default())?;
+    // Both are about the user's files: a scenario that does not validate, or a mesh that
+    // parry3d refuses.
+    let scenario = scenario::load(file).map_err(BadInput::of)?;
+    let world = world::World::from_scenario(&scenario, &world::RobotBox::default())
+        .map_err(BadInput::of)?;
     Ok((scenario, world))
 }
 
@@ -123,7 +159,7 @@ fn validate(files: &[PathBuf]) -> anyhow::Result<()> {
             let bad = failed.iter().all(is_bad_input);
             let msg = format!("{n} of {} scenario files failed validation", files.len());
             if bad {
-                Err(BadInput(msg).into())
+                Err(BadInput::msg(msg).into())
             } else {
                 Err(anyhow::anyhow!(msg))
             }

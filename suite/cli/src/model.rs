@@ -48,13 +48,13 @@ fn init(seed: u64, config: Option<&Path>, out: &Path) -> anyhow::Result<()> {
         None => learn::NetConfig::default(),
         Some(file) => {
             let text = std::fs::read_to_string(file)
-                .map_err(|e| BadInput(format!("{}: cannot read: {e}", file.display())))?;
+                .map_err(|e| BadInput::at(format!("{}: cannot read", file.display()), e))?;
             serde_saphyr::from_str(&text)
-                .map_err(|e| BadInput(format!("{}: {e}", file.display())))?
+                .map_err(|e| BadInput::at(file.display().to_string(), e))?
         }
     };
     let (_, bytes) = learn::init_onnx(&cfg, seed).map_err(|e| match e {
-        learn::LearnError::Config(m) => anyhow::Error::new(BadInput(m)),
+        learn::LearnError::Config(m) => anyhow::Error::new(BadInput::msg(m)),
         other => anyhow::Error::new(other),
     })?;
     crate::run::write_atomic(out, &bytes)?;
@@ -75,7 +75,7 @@ fn shape(dims: &[Option<i64>]) -> String {
 }
 
 fn info(file: &Path, json: bool) -> anyhow::Result<()> {
-    let bad = |e: lbplanner::ModelError| anyhow::Error::new(BadInput(e.to_string()));
+    let bad = |e: lbplanner::ModelError| anyhow::Error::new(BadInput::of(e));
     let info = lbplanner::model_info(file).map_err(bad)?;
     // The contract check runs the file through the same engine `run --planner lb` uses.
     let contract = lbplanner::OnnxPolicy::load(file, lbplanner::Backend::Tract)
@@ -118,7 +118,7 @@ fn info(file: &Path, json: bool) -> anyhow::Result<()> {
         println!("contract  {contract}");
     }
     if contract != "ok" {
-        return Err(BadInput(format!(
+        return Err(BadInput::msg(format!(
             "{} does not satisfy the policy contract",
             file.display()
         )))

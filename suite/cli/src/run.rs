@@ -73,7 +73,7 @@ pub struct RunArgs {
 /// Refuses a `--budget-s` that is not a positive number of seconds.
 pub fn check_budget(budget_s: Option<f64>) -> anyhow::Result<()> {
     if budget_s.is_some_and(|b| !(b > 0.0)) {
-        return Err(BadInput("--budget-s must be > 0".into()).into());
+        return Err(BadInput::msg("--budget-s must be > 0").into());
     }
     Ok(())
 }
@@ -199,10 +199,10 @@ impl PlannerSpec {
         backend: &str,
     ) -> anyhow::Result<Self> {
         if model.is_some() && kind != PlannerKind::Lb {
-            return Err(BadInput("--model is only used with --planner lb".into()).into());
+            return Err(BadInput::msg("--model is only used with --planner lb").into());
         }
         if backend != "tract" && kind != PlannerKind::Lb {
-            return Err(BadInput("--backend is only used with --planner lb".into()).into());
+            return Err(BadInput::msg("--backend is only used with --planner lb").into());
         }
         let mut spec = PlannerSpec {
             kind,
@@ -215,10 +215,10 @@ impl PlannerSpec {
             PlannerKind::Gb => spec.gb = planner_config(config_file)?,
             PlannerKind::Lb => {
                 let path =
-                    model.ok_or_else(|| BadInput("--planner lb needs --model FILE.onnx".into()))?;
+                    model.ok_or_else(|| BadInput::msg("--planner lb needs --model FILE.onnx"))?;
                 let config = planner_config(config_file)?;
                 let bytes = std::fs::read(path).map_err(|e| {
-                    BadInput(format!("{}: cannot read the model: {e}", path.display()))
+                    BadInput::at(format!("{}: cannot read the model", path.display()), e)
                 })?;
                 spec.lb = Some(LbSpec {
                     config,
@@ -251,24 +251,21 @@ impl PlannerSpec {
     ) -> anyhow::Result<(Box<dyn Planner>, serde_json::Value, Option<String>)> {
         Ok(match (self.kind, &self.lb) {
             (PlannerKind::Gap, _) => (
-                Box::new(gap::Gap::new(self.gap.clone()).map_err(|e| BadInput(e.to_string()))?),
+                Box::new(gap::Gap::new(self.gap.clone()).map_err(BadInput::of)?),
                 serde_json::to_value(&self.gap)?,
                 None,
             ),
             (PlannerKind::Gb, _) => (
-                Box::new(
-                    gbplanner::GbPlanner::new(self.gb.clone(), seed)
-                        .map_err(|e| BadInput(e.to_string()))?,
-                ),
+                Box::new(gbplanner::GbPlanner::new(self.gb.clone(), seed).map_err(BadInput::of)?),
                 serde_json::to_value(&self.gb)?,
                 None,
             ),
             (PlannerKind::Lb, Some(lb)) => {
                 let policy =
                     lbplanner::OnnxPolicy::from_bytes(&lb.bytes, &lb.path, lb.backend.clone())
-                        .map_err(|e| BadInput(e.to_string()))?;
+                        .map_err(BadInput::of)?;
                 let planner = lbplanner::LbPlanner::with_policy(lb.config.clone(), policy)
-                    .map_err(|e| BadInput(e.to_string()))?;
+                    .map_err(BadInput::of)?;
                 (
                     Box::new(planner),
                     serde_json::to_value(&lb.config)?,
@@ -276,7 +273,7 @@ impl PlannerSpec {
                 )
             }
             (PlannerKind::Lb, None) => {
-                return Err(BadInput("--planner lb needs --model FILE.onnx".into()).into());
+                return Err(BadInput::msg("--planner lb needs --model FILE.onnx").into());
             }
         })
     }
@@ -292,7 +289,7 @@ pub fn parse_backend(flag: &str) -> Result<lbplanner::Backend, BadInput> {
     if lib.is_file() {
         Ok(lbplanner::Backend::OnnxRuntime(lib))
     } else {
-        Err(BadInput(format!(
+        Err(BadInput::msg(format!(
             "--backend must be `tract` or the path of a libonnxruntime shared library; \
              `{flag}` is neither (no such file)"
         )))
@@ -307,12 +304,12 @@ fn planner_config<T: Default + serde::de::DeserializeOwned>(
         return Ok(T::default());
     };
     let text = std::fs::read_to_string(file).map_err(|e| {
-        BadInput(format!(
-            "cannot read the planner config {}: {e}",
-            file.display()
-        ))
+        BadInput::at(
+            format!("cannot read the planner config {}", file.display()),
+            e,
+        )
     })?;
-    serde_saphyr::from_str(&text).map_err(|e| BadInput(format!("{}: {e}", file.display())).into())
+    serde_saphyr::from_str(&text).map_err(|e| BadInput::at(file.display().to_string(), e).into())
 }
 
 /// The one-line summary printed after a run.

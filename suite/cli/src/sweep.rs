@@ -148,14 +148,14 @@ fn termination_name(t: &Termination) -> String {
 /// Runs the sweep the flags describe.
 pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
     if args.jobs == 0 {
-        return Err(BadInput("--jobs must be at least 1".into()).into());
+        return Err(BadInput::msg("--jobs must be at least 1").into());
     }
     check_budget(args.budget_s)?;
     if args
         .require_coverage
         .is_some_and(|c| !(0.0..=1.0).contains(&c))
     {
-        return Err(BadInput("--require-coverage must be in [0, 1]".into()).into());
+        return Err(BadInput::msg("--require-coverage must be in [0, 1]").into());
     }
     let spec = PlannerSpec::load(
         args.planner,
@@ -167,7 +167,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
     for file in &args.scenarios {
         let (scenario, world) = crate::load_world(file)?;
         if let Some((other, _)) = worlds.iter().find(|(s, _)| s.name == scenario.name) {
-            return Err(BadInput(format!(
+            return Err(BadInput::msg(format!(
                 "{} and {} both name scenario `{}`: their runs would share a folder",
                 other.path.display(),
                 file.display(),
