@@ -54,8 +54,12 @@ pub struct EpisodeConfig {
     pub budget_s: Option<f64>,
     /// Scans handed to the planner, newest first (the policy's window N_L = 3).
     pub scans_in_observation: usize,
-    /// Give up on a path after this multiple of its nominal flight time (+5 s) and replan.
+    /// Give up on a path after this multiple of its nominal flight time (plus
+    /// `path_timeout_slack_s`) and replan.
     pub path_timeout_factor: f64,
+    /// Added to every path's time allowance [s] (5: the time to accelerate, stop and turn to
+    /// the path's headings, which a short path's nominal time does not cover).
+    pub path_timeout_slack_s: f64,
     /// Spread ray casting and coverage over rayon threads (results are identical).
     pub parallel_sensing: bool,
 }
@@ -75,6 +79,7 @@ impl Default for EpisodeConfig {
             budget_s: None,
             scans_in_observation: 3,
             path_timeout_factor: 3.0,
+            path_timeout_slack_s: 5.0,
             parallel_sensing: true,
         }
     }
@@ -176,6 +181,17 @@ pub(crate) fn validate(c: &EpisodeConfig) -> Result<(), EpisodeError> {
     if !(c.mpc_rate_hz > 0.0 && c.mpc_rate_hz <= 1.0 / c.physics_step_s) {
         return bad("mpc_rate_hz must be > 0 and at most the physics rate");
     }
+    let steps = 1.0 / c.mpc_rate_hz / c.physics_step_s;
+    if (steps - steps.round()).abs() > 1e-6 * steps {
+        return bad(
+            "mpc_rate_hz must divide the physics rate (a whole number of physics steps per command)",
+        );
+    }
+    // The MPC predicts in steps of `mpc.step_s` and its command is held for 1 / mpc_rate_hz:
+    // a mismatch would track a model of the wrong time scale.
+    if !((c.mpc.step_s * c.mpc_rate_hz - 1.0).abs() <= 1e-9) {
+        return bad("mpc.step_s must equal 1 / mpc_rate_hz (the MPC's step is the command period)");
+    }
     if !(c.coverage_voxel_m >= 0.05 && c.coverage_voxel_m <= 1.0) {
         return bad("coverage_voxel_m must be in [0.05, 1]");
     }
@@ -199,5 +215,62 @@ pub(crate) fn validate(c: &EpisodeConfig) -> Result<(), EpisodeError> {
     if !(c.path_timeout_factor >= 1.0) {
         return bad("path_timeout_factor must be >= 1");
     }
+    if !(c.path_timeout_slack_s >= 0.0 && c.path_timeout_slack_s.is_finite()) {
+        return bad("path_timeout_slack_s must be finite and >= 0");
+    }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(c: EpisodeConfig, field: &str) {
+        match validate(&c) {
+            Err(EpisodeError::Config(m)) => assert!(m.contains(field), "{field}: {m}"),
+            other => panic!("{field}: expected a config error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_defaults_validate_and_inconsistent_rates_do_not() {
+        assert!(validate(&EpisodeConfig::default()).is_ok());
+        // 20 Hz commands with the default 0.1 s MPC step: the model's time scale is wrong.
+        refused(
+            EpisodeConfig {
+                mpc_rate_hz: 20.0,
+                ..EpisodeConfig::default()
+            },
+            "mpc.step_s",
+        );
+        // Both at 20 Hz is consistent.
+        let fast = EpisodeConfig {
+            mpc_rate_hz: 20.0,
+            mpc: MpcConfig {
+                step_s: 0.05,
+                ..MpcConfig::default()
+            },
+            ..EpisodeConfig::default()
+        };
+        assert!(validate(&fast).is_ok());
+        // 30 Hz does not divide the 100 Hz physics rate.
+        refused(
+            EpisodeConfig {
+                mpc_rate_hz: 30.0,
+                mpc: MpcConfig {
+                    step_s: 1.0 / 30.0,
+                    ..MpcConfig::default()
+                },
+                ..EpisodeConfig::default()
+            },
+            "divide the physics rate",
+        );
+        refused(
+            EpisodeConfig {
+                path_timeout_slack_s: -1.0,
+                ..EpisodeConfig::default()
+            },
+            "path_timeout_slack_s",
+        );
+    }
 }

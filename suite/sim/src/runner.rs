@@ -253,8 +253,11 @@ impl<'a> Episode<'a> {
         self.tracker.set_path(&plan.path, self.quad.state());
         self.path_started_flight_s = self.flight_s;
         let nominal = plan.length_m() / self.config.mpc.cruise_speed_m_s;
-        self.path_deadline_s =
-            Some(self.flight_s + nominal * self.config.path_timeout_factor + 5.0);
+        self.path_deadline_s = Some(
+            self.flight_s
+                + nominal * self.config.path_timeout_factor
+                + self.config.path_timeout_slack_s,
+        );
         self.command = None;
         Ok(None)
     }
