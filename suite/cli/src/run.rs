@@ -24,15 +24,9 @@ pub enum PlannerKind {
     Lb,
 }
 
-/// Flags of `tunnelbench run`.
+/// The flags that configure a planner, shared by `run` and `sweep`.
 #[derive(Debug, Args)]
-pub struct RunArgs {
-    /// Scenario YAML file.
-    #[arg(long)]
-    pub scenario: PathBuf,
-    /// Planner to fly.
-    #[arg(long, value_enum, default_value = "gap")]
-    pub planner: PlannerKind,
+pub struct PlannerFiles {
     /// Planner parameters as YAML (any subset of the planner's config fields; the rest keep
     /// their paper / gbplanner1 defaults).
     #[arg(long)]
@@ -44,6 +38,20 @@ pub struct RunArgs {
     /// libonnxruntime shared library (needs a build with `--features onnxruntime`).
     #[arg(long, default_value = "tract")]
     pub backend: String,
+}
+
+/// Flags of `tunnelbench run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Scenario YAML file.
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// Planner to fly.
+    #[arg(long, value_enum, default_value = "gap")]
+    pub planner: PlannerKind,
+    /// The planner's configuration, model and backend.
+    #[command(flatten)]
+    pub files: PlannerFiles,
     /// Episode seed (default: the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -102,12 +110,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         ..EpisodeConfig::default()
     };
     check_budget(args.budget_s)?;
-    let spec = PlannerSpec::load(
-        args.planner,
-        args.planner_config.as_deref(),
-        args.model.as_deref(),
-        &args.backend,
-    )?;
+    let spec = PlannerSpec::load(args.planner, &args.files)?;
     let (mut planner, planner_config, model_hash) = spec.build(seed)?;
     let provenance = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
     let out = args.out.clone().unwrap_or_else(|| {
@@ -192,12 +195,12 @@ struct LbSpec {
 impl PlannerSpec {
     /// Reads the planner config file (if any) and, for `lb`, the model; checks both by
     /// building one planner, so that bad input fails before any episode runs.
-    pub fn load(
-        kind: PlannerKind,
-        config_file: Option<&Path>,
-        model: Option<&Path>,
-        backend: &str,
-    ) -> anyhow::Result<Self> {
+    pub fn load(kind: PlannerKind, files: &PlannerFiles) -> anyhow::Result<Self> {
+        let (config_file, model, backend) = (
+            files.planner_config.as_deref(),
+            files.model.as_deref(),
+            files.backend.as_str(),
+        );
         if model.is_some() && kind != PlannerKind::Lb {
             return Err(BadInput::msg("--model is only used with --planner lb").into());
         }

@@ -14,7 +14,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sim::{ComputeCharge, EpisodeConfig, EpisodeResult, EpisodeSetup, Termination};
 
 use crate::BadInput;
-use crate::run::{PlannerKind, PlannerSpec, check_budget, parse_charge, write_atomic};
+use crate::run::{
+    PlannerFiles, PlannerKind, PlannerSpec, check_budget, parse_charge, write_atomic,
+};
 
 /// Flags of `tunnelbench sweep`.
 #[derive(Debug, Args)]
@@ -34,15 +36,9 @@ pub struct SweepArgs {
     /// Output folder (default: results/<UTC date>-<host>-sweep-<planner>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Planner parameters as YAML (as `run --planner-config`).
-    #[arg(long)]
-    pub planner_config: Option<PathBuf>,
-    /// Policy network (ONNX) for `--planner lb`.
-    #[arg(long)]
-    pub model: Option<PathBuf>,
-    /// Inference backend for `--planner lb` (as `run --backend`).
-    #[arg(long, default_value = "tract")]
-    pub backend: String,
+    /// The planner's configuration, model and backend (as for `run`).
+    #[command(flatten)]
+    pub files: PlannerFiles,
     /// Mission budget [s] (default: each scenario's).
     #[arg(long)]
     pub budget_s: Option<f64>,
@@ -157,12 +153,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
     {
         return Err(BadInput::msg("--require-coverage must be in [0, 1]").into());
     }
-    let spec = PlannerSpec::load(
-        args.planner,
-        args.planner_config.as_deref(),
-        args.model.as_deref(),
-        &args.backend,
-    )?;
+    let spec = PlannerSpec::load(args.planner, &args.files)?;
     let mut worlds: Vec<(scenario::Scenario, world::World)> = Vec::new();
     for file in &args.scenarios {
         let (scenario, world) = crate::load_world(file)?;
