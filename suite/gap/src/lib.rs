@@ -50,10 +50,15 @@ impl Default for GapConfig {
     }
 }
 
-/// A bad gap configuration.
+/// A bad gap configuration, naming the field.
 #[derive(Debug, thiserror::Error)]
-#[error("gap planner configuration: {0}")]
-pub struct GapConfigError(String);
+#[error("gap planner configuration: `{field}` {reason}")]
+pub struct GapConfigError {
+    /// The offending field (the first, when a rule ties several).
+    pub field: &'static str,
+    /// What the field must satisfy.
+    pub reason: String,
+}
 
 /// The follow-the-gap planner.
 #[derive(Debug, Clone)]
@@ -70,24 +75,26 @@ impl Gap {
             && c.azimuth_step_deg > 0.0
             && c.margin_m >= 0.0
             && c.lookahead_m >= 0.0;
+        let bad = |field: &'static str, reason: &str| {
+            Err(GapConfigError {
+                field,
+                reason: reason.to_string(),
+            })
+        };
         if !positive {
-            return Err(GapConfigError(
-                "sizes, step_m and azimuth_step_deg must be > 0; margin_m and lookahead_m >= 0"
-                    .into(),
-            ));
+            return bad(
+                "robot_size_m",
+                "and step_m, azimuth_step_deg must be > 0; margin_m and lookahead_m >= 0",
+            );
         }
         if !(c.forward_half_angle_deg > 0.0 && c.forward_half_angle_deg <= 180.0) {
-            return Err(GapConfigError(
-                "forward_half_angle_deg must be in (0, 180]".into(),
-            ));
+            return bad("forward_half_angle_deg", "must be in (0, 180]");
         }
         if !(c.level_window_m[0] >= 0.0 && c.level_window_m[1] > c.level_window_m[0]) {
-            return Err(GapConfigError(
-                "level_window_m must be [near, far] with 0 <= near < far".into(),
-            ));
+            return bad("level_window_m", "must be [near, far] with 0 <= near < far");
         }
         if !(c.max_climb_deg >= 0.0 && c.max_climb_deg < 90.0) {
-            return Err(GapConfigError("max_climb_deg must be in [0, 90)".into()));
+            return bad("max_climb_deg", "must be in [0, 90)");
         }
         Ok(Gap { config })
     }
@@ -277,6 +284,21 @@ mod tests {
         let moved = pose.body_from_world(end.position_m);
         assert!((moved.x - 2.0).abs() < 1e-6 && moved.y.abs() < 1e-6 && moved.z.abs() < 1e-6);
         assert!((plan.length_m() - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_bad_config_names_its_field() {
+        let e = Gap::new(GapConfig {
+            forward_half_angle_deg: 270.0,
+            ..GapConfig::default()
+        })
+        .unwrap_err();
+        assert_eq!(e.field, "forward_half_angle_deg");
+        assert!(
+            e.to_string()
+                .contains("`forward_half_angle_deg` must be in (0, 180]"),
+            "{e}"
+        );
     }
 
     #[test]

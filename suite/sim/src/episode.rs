@@ -89,8 +89,13 @@ impl Default for EpisodeConfig {
 #[derive(Debug, thiserror::Error)]
 pub enum EpisodeError {
     /// A configuration value is out of range.
-    #[error("episode configuration: {0}")]
-    Config(String),
+    #[error("episode configuration: `{field}` {reason}")]
+    Config {
+        /// The offending field (the first, when a rule ties several).
+        field: &'static str,
+        /// What the field must satisfy.
+        reason: &'static str,
+    },
     /// The LiDAR configuration is unusable.
     #[error(transparent)]
     Lidar(#[from] LidarConfigError),
@@ -174,49 +179,53 @@ impl<'a> EpisodeSetup<'a> {
 }
 
 pub(crate) fn validate(c: &EpisodeConfig) -> Result<(), EpisodeError> {
-    let bad = |m: &str| Err(EpisodeError::Config(m.to_string()));
+    let bad = |field, reason| Err(EpisodeError::Config { field, reason });
     if !(c.physics_step_s > 0.0 && c.physics_step_s <= 0.05) {
-        return bad("physics_step_s must be in (0, 0.05]");
+        return bad("physics_step_s", "must be in (0, 0.05]");
     }
     if !(c.mpc_rate_hz > 0.0 && c.mpc_rate_hz <= 1.0 / c.physics_step_s) {
-        return bad("mpc_rate_hz must be > 0 and at most the physics rate");
+        return bad("mpc_rate_hz", "must be > 0 and at most the physics rate");
     }
     let steps = 1.0 / c.mpc_rate_hz / c.physics_step_s;
     if (steps - steps.round()).abs() > 1e-6 * steps {
         return bad(
-            "mpc_rate_hz must divide the physics rate (a whole number of physics steps per command)",
+            "mpc_rate_hz",
+            "must divide the physics rate (a whole number of physics steps per command)",
         );
     }
     // The MPC predicts in steps of `mpc.step_s` and its command is held for 1 / mpc_rate_hz:
     // a mismatch would track a model of the wrong time scale.
     if !((c.mpc.step_s * c.mpc_rate_hz - 1.0).abs() <= 1e-9) {
-        return bad("mpc.step_s must equal 1 / mpc_rate_hz (the MPC's step is the command period)");
+        return bad(
+            "mpc.step_s",
+            "must equal 1 / mpc_rate_hz (the MPC's step is the command period)",
+        );
     }
     if !(c.coverage_voxel_m >= 0.05 && c.coverage_voxel_m <= 1.0) {
-        return bad("coverage_voxel_m must be in [0.05, 1]");
+        return bad("coverage_voxel_m", "must be in [0.05, 1]");
     }
     if !(c.stall_timeout_s > 0.0) {
-        return bad("stall_timeout_s must be > 0");
+        return bad("stall_timeout_s", "must be > 0");
     }
     if c.budget_s.is_some_and(|b| !(b > 0.0)) {
-        return bad("budget_s must be > 0");
+        return bad("budget_s", "must be > 0");
     }
     if let ComputeCharge::FixedS(s) = c.compute_charge
         && !(s >= 0.0)
     {
-        return bad("compute_charge fixed_s must be >= 0");
+        return bad("compute_charge", "fixed_s must be >= 0");
     }
     if c.scans_in_observation == 0 {
-        return bad("scans_in_observation must be at least 1");
+        return bad("scans_in_observation", "must be at least 1");
     }
     if c.robot.size_m.iter().any(|s| !(*s > 0.0)) {
-        return bad("robot.size_m must be > 0 on every axis");
+        return bad("robot.size_m", "must be > 0 on every axis");
     }
     if !(c.path_timeout_factor >= 1.0) {
-        return bad("path_timeout_factor must be >= 1");
+        return bad("path_timeout_factor", "must be >= 1");
     }
     if !(c.path_timeout_slack_s >= 0.0 && c.path_timeout_slack_s.is_finite()) {
-        return bad("path_timeout_slack_s must be finite and >= 0");
+        return bad("path_timeout_slack_s", "must be finite and >= 0");
     }
     Ok(())
 }
@@ -227,7 +236,10 @@ mod tests {
 
     fn refused(c: EpisodeConfig, field: &str) {
         match validate(&c) {
-            Err(EpisodeError::Config(m)) => assert!(m.contains(field), "{field}: {m}"),
+            Err(e @ EpisodeError::Config { .. }) => {
+                let m = e.to_string();
+                assert!(m.contains(field), "{field}: {m}");
+            }
             other => panic!("{field}: expected a config error, got {other:?}"),
         }
     }

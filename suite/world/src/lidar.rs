@@ -45,10 +45,15 @@ impl Default for LidarConfig {
     }
 }
 
-/// Why a LiDAR configuration is unusable.
+/// Why a LiDAR configuration is unusable, naming the field.
 #[derive(Debug, thiserror::Error)]
-#[error("lidar configuration: {0}")]
-pub struct LidarConfigError(String);
+#[error("lidar configuration: `{field}` {reason}")]
+pub struct LidarConfigError {
+    /// The offending field (the first, when a rule ties several).
+    pub field: &'static str,
+    /// What the field must satisfy.
+    pub reason: &'static str,
+}
 
 /// The sensor: precomputed unit ray directions in the body frame, azimuth-major (all
 /// channels of one azimuth are consecutive, which keeps neighbouring rays coherent).
@@ -68,20 +73,24 @@ impl Lidar {
     /// A sensor from its configuration.
     pub fn new(config: LidarConfig) -> Result<Self, LidarConfigError> {
         let c = &config;
-        let bad = |m: &str| Err(LidarConfigError(m.to_string()));
+        let bad = |field, reason| Err(LidarConfigError { field, reason });
         if c.channels == 0 || c.azimuth_steps == 0 {
-            return bad("channels and azimuth_steps must be at least 1");
+            return bad("channels", "and azimuth_steps must be at least 1");
         }
         if !(c.elevation_min_deg <= c.elevation_max_deg
             && c.elevation_min_deg >= -90.0
             && c.elevation_max_deg <= 90.0)
         {
             return bad(
-                "elevations must satisfy -90 <= elevation_min_deg <= elevation_max_deg <= 90",
+                "elevation_min_deg",
+                "and elevation_max_deg must satisfy -90 <= min <= max <= 90",
             );
         }
         if !(c.rate_hz > 0.0 && c.max_range_m > 0.0 && c.range_noise_std_m >= 0.0) {
-            return bad("rate_hz and max_range_m must be > 0 and range_noise_std_m >= 0");
+            return bad(
+                "rate_hz",
+                "and max_range_m must be > 0, range_noise_std_m >= 0",
+            );
         }
         let mut dirs_body = Vec::with_capacity(c.channels * c.azimuth_steps);
         for a in 0..c.azimuth_steps {
@@ -213,6 +222,23 @@ mod tests {
     use crate::world::World;
     use crate::world::tests::box_room;
     use proptest::prelude::*;
+
+    #[test]
+    fn a_bad_config_names_its_field() {
+        let e = Lidar::new(LidarConfig {
+            channels: 0,
+            ..LidarConfig::default()
+        })
+        .unwrap_err();
+        assert_eq!(e.field, "channels");
+        let e = Lidar::new(LidarConfig {
+            max_range_m: -1.0,
+            ..LidarConfig::default()
+        })
+        .unwrap_err();
+        assert_eq!(e.field, "rate_hz");
+        assert!(e.to_string().contains("max_range_m"), "{e}");
+    }
 
     #[test]
     fn vlp16_geometry() {
