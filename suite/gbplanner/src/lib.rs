@@ -487,17 +487,16 @@ impl GbPlanner {
         &mut self,
         root: Vec3,
         yaw_rad: f64,
-        levels: &[[f32; 3]],
+        halves: &[Vec3],
         mut t: IterationTiming,
         t_start: Instant,
     ) -> Option<Plan> {
         let reach_m = self.config.root_recovery_m;
-        let halves: Vec<Vec3> = levels.iter().map(|b| Self::half(*b)).collect();
         if reach_m <= 0.0 || halves.iter().any(|h| self.map.box_free(root, *h)) {
             return None;
         }
         let (target, level) =
-            recovery::recovery_target(&self.map, root, &halves, reach_m, self.map.voxel_m())?;
+            recovery::recovery_target(&self.map, root, halves, reach_m, self.map.voxel_m())?;
         t.recovery_m = f64::from(target.distance(root));
         t.recovery_box_level = level;
         self.last_end = None;

@@ -11,6 +11,7 @@ use crate::{GbPlanner, IterationTiming, LocalRound, PlanKind, blind, scoring};
 /// The planning boxes of a round as half extents, in the order they are tried.
 struct Boxes {
     levels: Vec<[f32; 3]>,
+    halves: Vec<Vec3>,
     first: Vec3,
     min: Vec3,
     max: Vec3,
@@ -25,6 +26,7 @@ impl Boxes {
             max: halves.iter().copied().fold(first, Vec3::max),
             first,
             levels,
+            halves,
         }
     }
 }
@@ -54,7 +56,7 @@ impl GbPlanner {
         // root moves out of the wall margin instead of planning.
         let t0 = Instant::now();
         self.clear_robot_box(root, boxes.first);
-        if let Some(plan) = self.stuck_root(root, yaw_rad, &boxes.levels, t, t_start) {
+        if let Some(plan) = self.stuck_root(root, yaw_rad, &boxes.halves, t, t_start) {
             return Ok(plan);
         }
         let mut space = self.snapshot(root, boxes.max);
