@@ -54,7 +54,13 @@ fn init(seed: u64, config: Option<&Path>, out: &Path) -> anyhow::Result<()> {
         }
     };
     let (_, bytes) = learn::init_onnx(&cfg, seed).map_err(|e| match e {
-        learn::LearnError::Config(m) => anyhow::Error::new(BadInput::msg(m)),
+        e @ learn::LearnError::Config { .. } => anyhow::Error::new(BadInput::at(
+            config.map_or_else(
+                || "the default network".to_string(),
+                |f| f.display().to_string(),
+            ),
+            e,
+        )),
         other => anyhow::Error::new(other),
     })?;
     crate::run::write_atomic(out, &bytes)?;

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use mcaplog::{McapOptions, McapRecorder};
+use mcaplog::{FoxgloveRecorder, McapOptions};
 use planning::Planner;
 use sim::{ComputeCharge, EpisodeConfig, EpisodeResult, EpisodeSetup};
 
@@ -67,6 +67,16 @@ pub struct RunArgs {
     /// Log every k-th LiDAR sweep in the MCAP log (5 = 2 Hz; 1 logs all 10 Hz).
     #[arg(long, default_value_t = 5)]
     pub record_scan_every: u32,
+    /// Serve the episode live to Foxglove (WebSocket) while it runs, paced by `--live-speed`;
+    /// the same topics as `--record`, which can be given too.
+    #[arg(long)]
+    pub live: bool,
+    /// Port of the live server (Foxglove: "Open connection", ws://localhost:PORT).
+    #[arg(long, default_value_t = 8765, requires = "live")]
+    pub live_port: u16,
+    /// Mission seconds per wall-clock second of the live view (1 = real time, 0 = unpaced).
+    #[arg(long, default_value_t = 1.0, requires = "live")]
+    pub live_speed: f64,
     /// Mission budget [s] (default: the scenario's).
     #[arg(long)]
     pub budget_s: Option<f64>,
@@ -144,21 +154,26 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let mut recorder: Box<dyn sim::Recorder> = match &args.record {
-        Some(path) => {
-            let options = McapOptions {
-                point_stride: args.record_point_stride.max(1),
-                scan_every_n: args.record_scan_every.max(1),
-                ..McapOptions::default()
-            };
-            let mut r = McapRecorder::create(path, options)?;
-            r.set_metadata("scenario", scenario.name.clone());
-            r.set_metadata("planner", planner.name().to_string());
-            r.set_metadata("seed", seed.to_string());
-            r.set_metadata("commit", setup.provenance.commit.clone());
-            Box::new(r)
+    let mut recorder: Box<dyn sim::Recorder> = if args.record.is_some() || args.live {
+        let options = McapOptions {
+            point_stride: args.record_point_stride.max(1),
+            scan_every_n: args.record_scan_every.max(1),
+            ..McapOptions::default()
+        };
+        let mut r = FoxgloveRecorder::new(options);
+        if let Some(path) = &args.record {
+            r.record_to(path)?;
         }
-        None => Box::new(sim::NullRecorder),
+        if args.live {
+            serve_live(&mut r, args)?;
+        }
+        r.set_metadata("scenario", scenario.name.clone());
+        r.set_metadata("planner", planner.name().to_string());
+        r.set_metadata("seed", seed.to_string());
+        r.set_metadata("commit", setup.provenance.commit.clone());
+        Box::new(r)
+    } else {
+        Box::new(sim::NullRecorder)
     };
     let result = sim::run_episode(setup, &config, planner.as_mut(), recorder.as_mut(), |p| {
         bar.set_position(p.mission_time_s.min(p.budget_s) as u64);
@@ -171,6 +186,38 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     write_results(&out, &result, args)?;
     println!("{}", summary_line(&result, &out));
     Ok(())
+}
+
+/// Starts the live server of `run --live` and tells the user where to connect.
+#[cfg(feature = "live")]
+fn serve_live(r: &mut FoxgloveRecorder, args: &RunArgs) -> anyhow::Result<()> {
+    if !(args.live_speed.is_finite() && args.live_speed >= 0.0) {
+        return Err(BadInput::msg(format!(
+            "--live-speed must be >= 0 (0 = unpaced), got {}",
+            args.live_speed
+        ))
+        .into());
+    }
+    let options = mcaplog::LiveOptions {
+        port: args.live_port,
+        speed: args.live_speed,
+        ..mcaplog::LiveOptions::default()
+    };
+    let url = r.serve_live(&options)?;
+    eprintln!(
+        "live: serving on {url}; in Foxglove: Open connection → Foxglove WebSocket → {url} \
+         (3D panel, display frame `world`)"
+    );
+    Ok(())
+}
+
+/// Without the `live` feature, `--live` is refused with how to get it.
+#[cfg(not(feature = "live"))]
+fn serve_live(_: &mut FoxgloveRecorder, _: &RunArgs) -> anyhow::Result<()> {
+    Err(BadInput::msg(
+        "this build has no live view: rebuild with `cargo build --release --features live`",
+    )
+    .into())
 }
 
 /// A planner as the flags describe it, checked once and built per episode.

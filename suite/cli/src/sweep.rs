@@ -375,21 +375,9 @@ fn markdown(rows: &[Row], min_coverage: Option<f64>) -> String {
             Some(min) if !r.passes(min) => " **FAIL**",
             _ => "",
         };
-        s.push_str(&format!(
-            "| {} | {} | {}{flag} | {:.1} | {:.4} | {} | {:.2} | {:.2} | {:.3} | {:.3} | {} | {:.0} |\n",
-            r.scenario,
-            r.seed,
-            termination_name(&r.termination),
-            r.mission_s,
-            r.coverage,
-            r.paths,
-            r.e_r,
-            r.e_r_flight,
-            r.t_c_median_s,
-            r.t_c_p95_s,
-            r.collisions,
-            r.wall_s
-        ));
+        let mut cells = run_cells(r, true);
+        cells[2].push_str(flag);
+        s.push_str(&format!("| {} |\n", cells.join(" | ")));
     }
     s.push_str("\nPer world (min / mean / max over seeds):\n\n| world | runs | done | coverage | N_c | e_r [m³/s] | t_c median [s] | collisions |\n|---|---|---|---|---|---|---|---|\n");
     let mut names: Vec<&str> = rows.iter().map(|r| r.scenario.as_str()).collect();
@@ -435,26 +423,39 @@ fn markdown(rows: &[Row], min_coverage: Option<f64>) -> String {
     s
 }
 
+/// One run's columns, in the order of both tables: rounded for reading (`SWEEP.md`) or at full
+/// precision (`runs.csv`).
+fn run_cells(r: &Row, rounded: bool) -> [String; 12] {
+    let num = |v: f64, digits: usize| {
+        if rounded {
+            format!("{v:.digits$}")
+        } else {
+            v.to_string()
+        }
+    };
+    [
+        r.scenario.clone(),
+        r.seed.to_string(),
+        termination_name(&r.termination),
+        num(r.mission_s, 1),
+        num(r.coverage, 4),
+        r.paths.to_string(),
+        num(r.e_r, 2),
+        num(r.e_r_flight, 2),
+        num(r.t_c_median_s, 3),
+        num(r.t_c_p95_s, 3),
+        r.collisions.to_string(),
+        num(r.wall_s, 0),
+    ]
+}
+
 fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
         "scenario,seed,termination,mission_time_s,coverage_fraction,paths_planned,exploration_rate_m3_s,exploration_rate_flight_m3_s,compute_median_s,compute_p95_s,collisions,wall_time_s\n",
     );
     for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            r.scenario,
-            r.seed,
-            termination_name(&r.termination),
-            r.mission_s,
-            r.coverage,
-            r.paths,
-            r.e_r,
-            r.e_r_flight,
-            r.t_c_median_s,
-            r.t_c_p95_s,
-            r.collisions,
-            r.wall_s
-        ));
+        s.push_str(&run_cells(r, false).join(","));
+        s.push('\n');
     }
     s
 }

@@ -97,9 +97,10 @@ impl LabelConfig {
     /// Checks the configuration.
     pub fn validate(&self) -> Result<(), LabelError> {
         if !(self.delta_max_m > 0.0 && self.delta_max_m.is_finite()) {
-            return Err(LabelError::Config(
-                "delta_max_m must be finite and > 0".into(),
-            ));
+            return Err(LabelError::Config {
+                field: "delta_max_m",
+                reason: "must be finite and > 0".into(),
+            });
         }
         Ok(())
     }
@@ -135,9 +136,14 @@ pub enum LabelError {
     /// The images of a stack do not share one non-empty geometry.
     #[error("the range images of the stack differ in size or have no columns")]
     ImageMismatch,
-    /// Bad configuration.
-    #[error("label configuration: {0}")]
-    Config(String),
+    /// A configuration field out of range.
+    #[error("label configuration: `{field}` {reason}")]
+    Config {
+        /// The offending field.
+        field: &'static str,
+        /// What the field must satisfy.
+        reason: String,
+    },
 }
 
 /// The point at arc length `s_m` along the polyline, or `None` if it is shorter.

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::choice::{choose, path_2m};
 use crate::policy::{Backend, COLS, INPUT_LEN, ModelError, OnnxPolicy, ROWS};
-use crate::range_image::{RangeImageConfig, WINDOW_LEN, Window};
+use crate::range_image::{ConfigError, RangeImageConfig, WINDOW_LEN, Window};
 
 /// Policy parameters. The paper gives no threshold; ours is documented at the field.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -39,9 +39,14 @@ impl Default for LbConfig {
 /// Why an `LbPlanner` could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum LbError {
-    /// Bad configuration.
-    #[error("lb planner config: {0}")]
-    Config(String),
+    /// A field out of range.
+    #[error("lb planner configuration: `{field}` {reason}")]
+    Config {
+        /// The offending field (`range_image.<field>` for the projection's own).
+        field: String,
+        /// What the field must satisfy.
+        reason: String,
+    },
     /// The model file.
     #[error(transparent)]
     Model(#[from] ModelError),
@@ -50,30 +55,51 @@ pub enum LbError {
 impl LbConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), LbError> {
+        let bad = |field: &str, reason: String| {
+            Err(LbError::Config {
+                field: field.to_string(),
+                reason,
+            })
+        };
         if !(self.threshold.is_finite() && (0.0..=1.0).contains(&self.threshold)) {
-            return Err(LbError::Config(format!(
-                "threshold must be in [0, 1], found {}",
-                self.threshold
-            )));
+            return bad(
+                "threshold",
+                format!("must be in [0, 1], found {}", self.threshold),
+            );
         }
         if !(self.path_length_m > 0.0 && self.path_length_m.is_finite()) {
-            return Err(LbError::Config(format!(
-                "path_length_m must be finite and > 0, found {}",
-                self.path_length_m
-            )));
+            return bad(
+                "path_length_m",
+                format!("must be finite and > 0, found {}", self.path_length_m),
+            );
         }
-        self.range_image
-            .validate()
-            .map_err(|e| LbError::Config(format!("range_image: {e}")))?;
+        self.range_image.validate().map_err(LbError::from)?;
         let ri = &self.range_image;
-        if (ri.rows, ri.cols, ri.window) != (ROWS, COLS, WINDOW_LEN) {
-            return Err(LbError::Config(format!(
-                "range_image must be {ROWS} rows x {COLS} columns x {WINDOW_LEN} scans for the \
-                 network, found {} x {} x {}",
-                ri.rows, ri.cols, ri.window
-            )));
+        for (field, found, needed) in [
+            ("range_image.rows", ri.rows, ROWS),
+            ("range_image.cols", ri.cols, COLS),
+            ("range_image.window", ri.window, WINDOW_LEN),
+        ] {
+            if found != needed {
+                return bad(
+                    field,
+                    format!(
+                        "must be {needed} for the network ({ROWS} rows x {COLS} columns x \
+                         {WINDOW_LEN} scans), found {found}"
+                    ),
+                );
+            }
         }
         Ok(())
+    }
+}
+
+impl From<ConfigError> for LbError {
+    fn from(e: ConfigError) -> Self {
+        LbError::Config {
+            field: format!("range_image.{}", e.field),
+            reason: e.reason,
+        }
     }
 }
 
@@ -99,8 +125,7 @@ impl LbPlanner {
     /// Wraps an already loaded policy.
     pub fn with_policy(config: LbConfig, policy: OnnxPolicy) -> Result<Self, LbError> {
         config.validate()?;
-        let window =
-            Window::new(config.range_image.clone()).map_err(|e| LbError::Config(e.to_string()))?;
+        let window = Window::new(config.range_image.clone())?;
         Ok(LbPlanner {
             config,
             policy,
@@ -163,5 +188,39 @@ impl Planner for LbPlanner {
 
     fn name(&self) -> &str {
         "lb"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_configs_name_their_field() {
+        assert!(LbConfig::default().validate().is_ok());
+        let field_of = |config: LbConfig| match config.validate() {
+            Err(LbError::Config { field, .. }) => field,
+            other => panic!("expected a config error, got {other:?}"),
+        };
+        assert_eq!(
+            field_of(LbConfig {
+                threshold: 1.5,
+                ..LbConfig::default()
+            }),
+            "threshold"
+        );
+        assert_eq!(
+            field_of(LbConfig {
+                path_length_m: 0.0,
+                ..LbConfig::default()
+            }),
+            "path_length_m"
+        );
+        let mut wide = LbConfig::default();
+        wide.range_image.cols = 180;
+        assert_eq!(field_of(wide), "range_image.cols");
+        let mut nan = LbConfig::default();
+        nan.range_image.max_range_m = f64::NAN;
+        assert_eq!(field_of(nan), "range_image.max_range_m");
     }
 }

@@ -65,26 +65,38 @@ impl Default for RangeImageConfig {
 impl RangeImageConfig {
     /// Checks the configuration.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |m: &str| Err(ConfigError(m.to_string()));
-        if self.rows < 2 || self.cols < 1 {
-            return bad("rows must be at least 2 and cols at least 1");
+        let bad = |field: &'static str, reason: &str| {
+            Err(ConfigError {
+                field,
+                reason: reason.to_string(),
+            })
+        };
+        if self.rows < 2 {
+            return bad("rows", "must be at least 2");
+        }
+        if self.cols < 1 {
+            return bad("cols", "must be at least 1");
         }
         if self.rows.saturating_mul(self.cols) >= 1 << 24 {
-            return bad("rows * cols must be below 2^24");
+            return bad("rows", "times cols must be below 2^24");
         }
-        if !(self.elevation_min_deg < self.elevation_max_deg
-            && self.elevation_min_deg >= -90.0
-            && self.elevation_max_deg <= 90.0)
-        {
-            return bad(
-                "elevations must satisfy -90 <= elevation_min_deg < elevation_max_deg <= 90",
-            );
+        if !(self.elevation_min_deg >= -90.0) {
+            return bad("elevation_min_deg", "must be >= -90");
+        }
+        if !(self.elevation_max_deg <= 90.0) {
+            return bad("elevation_max_deg", "must be <= 90");
+        }
+        if !(self.elevation_min_deg < self.elevation_max_deg) {
+            return bad("elevation_min_deg", "must be below elevation_max_deg");
         }
         if !(self.max_range_m > 0.0 && self.max_range_m.is_finite()) {
-            return bad("max_range_m must be finite and > 0");
+            return bad("max_range_m", "must be finite and > 0");
         }
         if self.window != WINDOW_LEN {
-            return bad("window must be 3: the policy's input stacks exactly N_L = 3 images");
+            return bad(
+                "window",
+                "must be 3: the policy's input stacks exactly N_L = 3 images",
+            );
         }
         Ok(())
     }
@@ -100,10 +112,15 @@ impl RangeImageConfig {
     }
 }
 
-/// Why a range-image configuration is unusable.
+/// Why a range-image configuration is unusable, naming the field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("range image configuration: {0}")]
-pub struct ConfigError(String);
+#[error("range image configuration: `{field}` {reason}")]
+pub struct ConfigError {
+    /// The offending field (the first, when a rule ties several).
+    pub field: &'static str,
+    /// What the field must satisfy.
+    pub reason: String,
+}
 
 /// The column azimuth `azimuth_rad` falls in: column `c` covers `[c w - pi, (c + 1) w - pi)`
 /// with `w = 2 pi / cols` (the crate's edge convention; azimuth 0 is the left edge of column
@@ -554,20 +571,35 @@ mod tests {
     #[test]
     fn config_validation() {
         assert!(cfg().validate().is_ok());
-        for bad in [
-            RangeImageConfig { rows: 1, ..cfg() },
-            RangeImageConfig { cols: 0, ..cfg() },
-            RangeImageConfig { window: 4, ..cfg() },
-            RangeImageConfig {
-                max_range_m: f64::NAN,
-                ..cfg()
-            },
-            RangeImageConfig {
-                elevation_min_deg: 15.0,
-                ..cfg()
-            },
+        for (bad, field) in [
+            (RangeImageConfig { rows: 1, ..cfg() }, "rows"),
+            (RangeImageConfig { cols: 0, ..cfg() }, "cols"),
+            (RangeImageConfig { window: 4, ..cfg() }, "window"),
+            (
+                RangeImageConfig {
+                    max_range_m: f64::NAN,
+                    ..cfg()
+                },
+                "max_range_m",
+            ),
+            (
+                RangeImageConfig {
+                    elevation_min_deg: 15.0,
+                    ..cfg()
+                },
+                "elevation_min_deg",
+            ),
+            (
+                RangeImageConfig {
+                    elevation_max_deg: 91.0,
+                    ..cfg()
+                },
+                "elevation_max_deg",
+            ),
         ] {
-            assert!(Projector::new(bad.clone()).is_err(), "{bad:?}");
+            let err = Projector::new(bad.clone()).unwrap_err();
+            assert_eq!(err.field, field, "{bad:?}");
+            assert!(err.to_string().contains(&format!("`{field}`")), "{err}");
             assert!(project(&[], &bad).is_err());
         }
     }

@@ -77,8 +77,7 @@ pub fn init_onnx(config: &NetConfig, seed: u64) -> Result<(PolicyNet, Vec<u8>), 
         drop(net.forward(Tensor::<4>::zeros(INPUT_SHAPE, &device)));
         net
     };
-    let config_json =
-        serde_json::to_string(config).map_err(|e| LearnError::Config(e.to_string()))?;
+    let config_json = serde_json::to_string(config)?;
     let meta = ExportMetadata::default()
         .with("tunnelbench.kind", "random-init")
         .with("tunnelbench.seed", seed)

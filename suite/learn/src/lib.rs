@@ -15,9 +15,17 @@ pub use net::{NetConfig, PolicyNet, PolicyOutput};
 /// Why a learning step failed.
 #[derive(Debug, thiserror::Error)]
 pub enum LearnError {
-    /// A configuration value is out of range.
-    #[error("network config: {0}")]
-    Config(String),
+    /// A configuration field is out of range.
+    #[error("network configuration: `{field}` {reason}")]
+    Config {
+        /// The offending field.
+        field: &'static str,
+        /// What the field must satisfy.
+        reason: String,
+    },
+    /// The configuration could not be written into the model's metadata.
+    #[error("network configuration cannot be serialized: {0}")]
+    Serialize(#[from] serde_json::Error),
     /// burn's ONNX exporter refused the graph.
     #[error("ONNX export failed: {0}")]
     Export(String),

@@ -87,14 +87,20 @@ impl NetConfig {
             ("features", self.features),
         ] {
             if value == 0 {
-                return Err(LearnError::Config(format!("{name} must be at least 1")));
+                return Err(LearnError::Config {
+                    field: name,
+                    reason: "must be at least 1".into(),
+                });
             }
         }
         if self.decoder_channels != WINDOW_LEN {
-            return Err(LearnError::Config(format!(
-                "decoder_channels must equal the window length {WINDOW_LEN}, found {}",
-                self.decoder_channels
-            )));
+            return Err(LearnError::Config {
+                field: "decoder_channels",
+                reason: format!(
+                    "must equal the window length {WINDOW_LEN}, found {}",
+                    self.decoder_channels
+                ),
+            });
         }
         let conv = |c_in, c_out| {
             Conv2dConfig::new([c_in, c_out], [3, 3])
