@@ -130,7 +130,10 @@ fn gap_in_the_t_world_explores_without_collision_and_logs() {
             "schema {}",
             schema.name
         );
-        let _: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        // The Foxglove SDK's typed schemas: protobuf messages with their descriptors.
+        assert_eq!(m.channel.message_encoding, "protobuf");
+        assert_eq!(schema.encoding, "protobuf");
+        assert!(!schema.data.is_empty() && !m.data.is_empty());
     }
     for topic in [
         "/robot/pose",
