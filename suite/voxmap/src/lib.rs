@@ -14,13 +14,13 @@
 #![warn(missing_docs)]
 
 mod config;
-mod dda;
 mod dense;
 mod hash;
 mod map;
 
 pub use config::{MapConfig, MapError};
-pub use dda::{Dda, dda};
 pub use dense::DenseGrid;
 pub use hash::{FastHasher, FastHasherBuilder};
 pub use map::{BLOCK_VOXELS, FACE_NEIGHBOURS, RayCounts, VoxelMap, VoxelState};
+/// The lattice walk, from the crate ground truth shares it with.
+pub use voxel::{Dda, dda};

@@ -7,9 +7,9 @@ use glam::{IVec3, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{MapConfig, MapError};
-use crate::dda::Dda;
 use crate::dense::DenseGrid;
 use crate::hash::FastHasherBuilder;
+use voxel::Dda;
 
 /// Voxels along each edge of a block.
 pub const BLOCK_VOXELS: i32 = 16;

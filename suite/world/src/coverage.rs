@@ -1,10 +1,14 @@
 //! Ground-truth coverage: a dense 0.2 m voxel grid of every voxel a LiDAR ray passed through
 //! or hit, the world's interior on the same grid, and explored volume over time.
+//!
+//! The grid is a window on the world-aligned lattice of [`voxel::Dda`], and rays are walked by
+//! that same walk, so ground truth and the expert's map (`voxmap`) see the same voxels of a ray.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::{IVec3, UVec3, Vec3};
 use rayon::prelude::*;
+use voxel::Dda;
 
 use crate::world::World;
 
@@ -46,7 +50,10 @@ impl BitGrid {
 /// Explored voxels of a world, with its interior for `coverage_fraction`.
 #[derive(Debug)]
 pub struct Coverage {
+    /// World position of the grid's corner: `origin_voxel * voxel_m` [m].
     origin: Vec3,
+    /// Lattice index of the grid's voxel 0 (the lattice of [`voxel::Dda`]).
+    origin_voxel: IVec3,
     voxel_m: f32,
     dims: UVec3,
     observed: BitGrid,
@@ -57,15 +64,18 @@ pub struct Coverage {
 }
 
 impl Coverage {
-    /// The grid over the world's bounds (plus one voxel), with the interior marked: a voxel is
-    /// interior when its centre is in free space (parity of crossings along vertical rays).
+    /// The grid over the world's bounds (plus at least one voxel), on the world-aligned
+    /// lattice, with the interior marked: a voxel is interior when its centre is in free space
+    /// (parity of crossings along vertical rays).
     pub fn new(world: &World, voxel_m: f32) -> Self {
         let (lo, hi) = world.bounds();
-        let origin = lo - Vec3::splat(voxel_m);
+        let origin_voxel = (lo / voxel_m).floor().as_ivec3() - IVec3::ONE;
+        let origin = origin_voxel.as_vec3() * voxel_m;
         let dims = ((hi - origin) / voxel_m).ceil().as_uvec3() + UVec3::ONE;
         let len = dims.x as usize * dims.y as usize * dims.z as usize;
         let mut grid = Coverage {
             origin,
+            origin_voxel,
             voxel_m,
             dims,
             observed: BitGrid::new(len),
@@ -124,8 +134,9 @@ impl Coverage {
         (v.z as usize * self.dims.y as usize + v.y as usize) * self.dims.x as usize + v.x as usize
     }
 
+    /// Grid index of the voxel containing `p` (may lie outside the grid).
     fn voxel_of(&self, p: Vec3) -> IVec3 {
-        ((p - self.origin) / self.voxel_m).floor().as_ivec3()
+        (p / self.voxel_m).floor().as_ivec3() - self.origin_voxel
     }
 
     fn in_grid(&self, v: IVec3) -> bool {
@@ -233,90 +244,26 @@ impl Coverage {
         new
     }
 
-    /// Amanatides–Woo traversal of the segment `a → b`, clipped to the grid.
+    /// Marks the grid voxels of the segment `a → b` observed, walked by [`voxel::Dda`] (the
+    /// expert map's walk); returns (newly observed, of them interior).
     fn walk(&self, a: Vec3, b: Vec3) -> (u64, u64) {
-        let dims = self.dims.as_vec3();
-        // Segment in voxel units.
-        let pa = (a - self.origin) / self.voxel_m;
-        let pb = (b - self.origin) / self.voxel_m;
-        let d = pb - pa;
-        // Clip to [0, dims] (slab test) so every visited voxel is inside the grid.
-        let (mut t0, mut t1) = (0.0f32, 1.0f32);
-        for k in 0..3 {
-            if d[k].abs() < 1e-12 {
-                if pa[k] < 0.0 || pa[k] >= dims[k] {
-                    return (0, 0);
-                }
-            } else {
-                let (mut ta, mut tb) = ((0.0 - pa[k]) / d[k], (dims[k] - pa[k]) / d[k]);
-                if ta > tb {
-                    std::mem::swap(&mut ta, &mut tb);
-                }
-                t0 = t0.max(ta);
-                t1 = t1.min(tb);
-            }
-        }
-        if t0 > t1 {
-            return (0, 0);
-        }
-        let start = pa + d * t0;
-        let max_v = self.dims.as_ivec3() - IVec3::ONE;
-        let mut v = start.floor().as_ivec3().clamp(IVec3::ZERO, max_v);
-        let end = (pa + d * t1).floor().as_ivec3().clamp(IVec3::ZERO, max_v);
-        let step = IVec3::new(sign(d.x), sign(d.y), sign(d.z));
-        let inv = Vec3::new(1.0 / d.x.abs(), 1.0 / d.y.abs(), 1.0 / d.z.abs());
-        // Parameter (in units of the whole segment) at which each axis crosses its next face.
-        let next_face = |k: usize| -> f32 {
-            if step[k] == 0 {
-                f32::INFINITY
-            } else {
-                let face = if step[k] > 0 {
-                    v[k] as f32 + 1.0
-                } else {
-                    v[k] as f32
-                };
-                (face - pa[k]).abs() * inv[k]
-            }
-        };
-        let mut t_max = Vec3::new(next_face(0), next_face(1), next_face(2));
-        let t_delta = Vec3::new(
-            if step.x == 0 { f32::INFINITY } else { inv.x },
-            if step.y == 0 { f32::INFINITY } else { inv.y },
-            if step.z == 0 { f32::INFINITY } else { inv.z },
-        );
-        let (sx, sy) = (
-            self.dims.x as isize,
-            self.dims.x as isize * self.dims.y as isize,
-        );
-        let stride = [1, sx, sy];
-        let mut idx = self.index(v.as_uvec3()) as isize;
         let (mut new, mut new_interior) = (0u64, 0u64);
-        // Bounded by the number of faces the segment can cross.
-        let max_steps = (end - v).abs().element_sum() + 3;
-        for _ in 0..=max_steps {
-            if self.observed.set(idx as usize) {
+        let mut entered = false;
+        for v in Dda::new(a, b, self.voxel_m) {
+            let g = v - self.origin_voxel;
+            if !self.in_grid(g) {
+                // The grid is a box: a walk that has left it never comes back.
+                if entered {
+                    break;
+                }
+                continue;
+            }
+            entered = true;
+            let i = self.index(g.as_uvec3());
+            if self.observed.set(i) {
                 new += 1;
-                new_interior += u64::from(self.interior.get(idx as usize));
+                new_interior += u64::from(self.interior.get(i));
             }
-            if v == end {
-                break;
-            }
-            let k = if t_max.x < t_max.y {
-                if t_max.x < t_max.z { 0 } else { 2 }
-            } else if t_max.y < t_max.z {
-                1
-            } else {
-                2
-            };
-            if t_max[k] > t1 {
-                break;
-            }
-            v[k] += step[k];
-            if v[k] < 0 || v[k] > max_v[k] {
-                break;
-            }
-            idx += stride[k] * step[k] as isize;
-            t_max[k] += t_delta[k];
         }
         (new, new_interior)
     }
@@ -337,16 +284,6 @@ pub struct Projection {
     pub height: u32,
     /// Row-major (`row * width + col`): lowest interior voxel index along the dropped axis.
     pub lowest: Vec<Option<u32>>,
-}
-
-fn sign(x: f32) -> i32 {
-    if x > 0.0 {
-        1
-    } else if x < 0.0 {
-        -1
-    } else {
-        0
-    }
 }
 
 #[cfg(test)]
@@ -395,6 +332,17 @@ mod tests {
         (-1.0..7.0f32, -1.0..5.0f32, -1.0..4.0f32).prop_map(|(x, y, z)| Vec3::new(x, y, z))
     }
 
+    /// Points on the half-voxel lattice (voxel faces, edges, corners and centres), where a
+    /// walk's tie-breaking decides which voxels a ray crosses.
+    fn lattice_pt() -> impl Strategy<Value = Vec3> {
+        (-10..70i32, -10..50i32, -10..40i32)
+            .prop_map(|(x, y, z)| Vec3::new(x as f32, y as f32, z as f32) * 0.1)
+    }
+
+    fn any_pt() -> impl Strategy<Value = Vec3> {
+        prop_oneof![pt(), lattice_pt()]
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(300))]
         #[test]
@@ -412,6 +360,32 @@ mod tests {
             prop_assert!(missed.is_empty(), "DDA missed {missed:?}");
             let extra = marked.difference(&reference).count();
             prop_assert!(extra <= 2, "{extra} voxels beyond the dense reference");
+        }
+
+        /// The one-walk law: on any segment, the ground truth marks exactly the voxels of the
+        /// grid that the expert's map learns (free or occupied) from the same ray.
+        #[test]
+        fn ground_truth_and_the_expert_map_see_the_same_voxels(a in any_pt(), b in any_pt()) {
+            let mut cov = grid();
+            cov.integrate(a, &[b], false);
+            let mut map = voxmap::VoxelMap::new(voxmap::MapConfig {
+                voxel_m: cov.voxel_m,
+                occupied_margin_voxels: 0,
+                ..voxmap::MapConfig::default()
+            })
+            .unwrap();
+            map.integrate(a, &[b]);
+            let dims = cov.dims;
+            for z in 0..dims.z {
+                for y in 0..dims.y {
+                    for x in 0..dims.x {
+                        let g = UVec3::new(x, y, z);
+                        let known = map.state_at(g.as_ivec3() + cov.origin_voxel)
+                            != voxmap::VoxelState::Unknown;
+                        prop_assert_eq!(cov.observed.get(cov.index(g)), known, "voxel {}", g);
+                    }
+                }
+            }
         }
 
         #[test]

@@ -1,11 +1,15 @@
-//! Amanatides–Woo voxel traversal of a segment (`Dda`, `dda`): every voxel the segment passes
-//! through, in order, face-connected, from the voxel of its start to the voxel of its end.
+//! The one voxel lattice walk of the suite: Amanatides–Woo traversal of a segment (`Dda`,
+//! `dda`), shared by the ground truth (`world`'s coverage) and the expert's map (`voxmap`), so
+//! both see the same voxels on the same ray.
 //!
-//! The walk takes exactly `|end - start|₁` steps (Manhattan distance of the two voxel
-//! indices), each along the axis whose next face the segment crosses first among the axes that
-//! still have steps left. So it always ends exactly at the end voxel, whatever the rounding,
-//! and never visits a voxel twice. Where the segment passes through an edge or a corner
-//! (within rounding), it steps x before y before z.
+//! Voxels are world-aligned cubes of `voxel_m`: voxel `v` covers `[v * voxel_m, (v + 1) *
+//! voxel_m)` per axis. The walk visits every voxel the segment passes through, in order,
+//! face-connected, from the voxel of its start to the voxel of its end. It takes exactly
+//! `|end - start|₁` steps (Manhattan distance of the two voxel indices), each along the axis
+//! whose next face the segment crosses first among the axes that still have steps left. So it
+//! always ends exactly at the end voxel, whatever the rounding, and never visits a voxel twice.
+//! Where the segment passes through an edge or a corner (within rounding), it steps x before y
+//! before z.
 
 use std::iter::FusedIterator;
 
