@@ -2,10 +2,13 @@
 //! sweeps, make and inspect policy files.
 //! Exit status: 0 success, 1 failure while running, 2 bad input (scenario, config, flags).
 
+mod card;
+mod collect;
 mod model;
 mod render;
 mod run;
 mod sweep;
+mod train;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,6 +43,10 @@ enum Command {
     Run(run::RunArgs),
     /// Fly one planner over scenario files x seeds (in parallel) and print the seed table.
     Sweep(sweep::SweepArgs),
+    /// Fly the expert on training worlds and write its samples as a dataset (safetensors).
+    Collect(collect::CollectArgs),
+    /// Make the shipped policy from nothing: expert data, training, DAgger, export, model card.
+    Train(train::TrainArgs),
     /// Policy network files: write a random one, describe one.
     #[command(subcommand)]
     Model(model::ModelCommand),
@@ -107,6 +114,8 @@ fn main() -> ExitCode {
         Command::Render { file, out } => render::render(&file, &out),
         Command::Run(args) => run::run(&args),
         Command::Sweep(args) => sweep::sweep(&args),
+        Command::Collect(args) => collect::collect(&args),
+        Command::Train(args) => train::train(&args),
         Command::Model(cmd) => model::model(&cmd),
     };
     match result {

@@ -83,9 +83,21 @@ pub struct RunArgs {
     /// How planning time is charged to the mission: measured, none, or a fixed number of seconds.
     #[arg(long, default_value = "measured", value_parser = parse_charge)]
     pub compute_charge: ComputeCharge,
+    /// Run a second planner in the shadow: it maps the same scans and plans at every
+    /// iteration without flying or being charged (its direction and cost go into the
+    /// iteration records; the reproduction's Fig. 4 compares LB with a GB shadow).
+    #[arg(long, value_enum)]
+    pub shadow: Option<ShadowKind>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// Planners that can run in the shadow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ShadowKind {
+    /// The GBPlanner-style expert (default configuration, the episode's seed).
+    Gb,
 }
 
 /// Refuses a `--budget-s` that is not a positive number of seconds.
@@ -175,13 +187,34 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     } else {
         Box::new(sim::NullRecorder)
     };
-    let result = sim::run_episode(setup, &config, planner.as_mut(), recorder.as_mut(), |p| {
-        bar.set_position(p.mission_time_s.min(p.budget_s) as u64);
-        bar.set_message(format!(
-            "{:.0} m³ explored, {} paths",
-            p.explored_volume_m3, p.paths_planned
-        ));
-    })?;
+    let mut shadow: Option<Box<dyn Planner>> = match args.shadow {
+        Some(ShadowKind::Gb) => Some(Box::new(
+            gbplanner::GbPlanner::new(gbplanner::GbConfig::default(), seed)
+                .map_err(BadInput::of)?,
+        )),
+        None => None,
+    };
+    let extras = sim::Extras {
+        shadow: shadow.as_mut().map(|p| sim::Shadow {
+            planner: p.as_mut(),
+            take_over: false,
+        }),
+        sink: None,
+    };
+    let result = sim::run_episode_with(
+        setup,
+        &config,
+        planner.as_mut(),
+        recorder.as_mut(),
+        extras,
+        |p| {
+            bar.set_position(p.mission_time_s.min(p.budget_s) as u64);
+            bar.set_message(format!(
+                "{:.0} m³ explored, {} paths",
+                p.explored_volume_m3, p.paths_planned
+            ));
+        },
+    )?;
     bar.finish_and_clear();
     write_results(&out, &result, args)?;
     println!("{}", summary_line(&result, &out));
@@ -347,7 +380,7 @@ pub fn parse_backend(flag: &str) -> Result<lbplanner::Backend, BadInput> {
 }
 
 /// Reads a planner configuration file (YAML), or the defaults without one.
-fn planner_config<T: Default + serde::de::DeserializeOwned>(
+pub fn planner_config<T: Default + serde::de::DeserializeOwned>(
     file: Option<&Path>,
 ) -> anyhow::Result<T> {
     let Some(file) = file else {

@@ -64,7 +64,7 @@ struct NotRun;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Seeds(pub Vec<u64>);
 
-fn parse_seeds(s: &str) -> Result<Seeds, String> {
+pub fn parse_seeds(s: &str) -> Result<Seeds, String> {
     let mut out = Vec::new();
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         let bad = || format!("`{part}` is not a seed or a range like 1-10");

@@ -550,3 +550,99 @@ fn gb_moves_out_of_the_wall_margin_before_it_plans() {
         off["termination_detail"]
     );
 }
+
+/// A tiny `train` configuration in `dir`: one training world, short missions, 1 epoch and one
+/// DAgger round of 1 epoch.
+fn tiny_train_config(dir: &Path) -> PathBuf {
+    let world = repo().join("scenarios/train/straight.yaml");
+    let text = format!(
+        "work_dir: {work}\nmodel: {model}\ncard: {card}\n\
+         collect:\n  scenarios: [{world}]\n  seeds: [1]\n  budget_s: 30\n  jobs: 1\n\
+         train:\n  epochs: 1\n  batch_size: 64\n\
+         dagger:\n  rounds: 1\n  seeds: [1]\n  epochs_per_round: 1\n",
+        work = dir.join("work").display(),
+        model = dir.join("tiny.onnx").display(),
+        card = dir.join("tiny.md").display(),
+        world = world.display(),
+    );
+    let path = dir.join("tiny.train.yaml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn train_end_to_end_exports_a_model_that_loads_and_flies() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tiny_train_config(tmp.path());
+    let o = run_ok(&["train", "--config", config.to_str().unwrap()]);
+    let line = String::from_utf8_lossy(&o.stdout);
+    assert!(line.contains("tiny.onnx"), "{line}");
+    let model = tmp.path().join("tiny.onnx");
+    // The card states the model's hash and the measured figures.
+    let card = std::fs::read_to_string(tmp.path().join("tiny.md")).unwrap();
+    let hash = blake3::hash(&std::fs::read(&model).unwrap())
+        .to_hex()
+        .to_string();
+    assert!(card.contains(&hash), "card without the model hash:\n{card}");
+    for needle in [
+        "Top-1 octant agreement",
+        "DAgger rounds",
+        "| 1 |",
+        "take-over",
+    ] {
+        assert!(card.contains(needle), "card without `{needle}`:\n{card}");
+    }
+    assert!(tmp.path().join("tiny-loss.png").is_file());
+    let csv = std::fs::read_to_string(tmp.path().join("work/loss.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    // The dataset files are real safetensors with our header.
+    for f in ["expert.safetensors", "dagger-1.safetensors"] {
+        let bytes = std::fs::read(tmp.path().join("work").join(f)).unwrap();
+        let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+        assert!(header["images"]["shape"][1] == 3, "{f}: {header}");
+        assert!(header["__metadata__"]["tunnelbench"].is_string());
+    }
+    // The exported policy passes the contract and flies.
+    run_ok(&["model", "info", model.to_str().unwrap()]);
+    let out = tmp.path().join("lb");
+    let w = repo().join("scenarios/train/straight.yaml");
+    run_ok(&[
+        "run",
+        "--scenario",
+        w.to_str().unwrap(),
+        "--planner",
+        "lb",
+        "--model",
+        model.to_str().unwrap(),
+        "--budget-s",
+        "10",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = episode(&out);
+    assert!(!e["iterations"].as_array().unwrap().is_empty(), "{e}");
+    let model_hash = e["model_hash"].as_str().unwrap();
+    assert_eq!(model_hash, hash);
+    // Resuming a finished run redoes nothing and gives the same model.
+    run_ok(&["train", "--config", config.to_str().unwrap(), "--resume"]);
+    let again = blake3::hash(&std::fs::read(&model).unwrap())
+        .to_hex()
+        .to_string();
+    assert_eq!(again, hash);
+}
+
+#[test]
+fn a_corrupt_or_truncated_dataset_is_refused_with_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tiny_train_config(tmp.path());
+    let work = tmp.path().join("work");
+    std::fs::create_dir_all(&work).unwrap();
+    let data = work.join("expert.safetensors");
+    std::fs::write(&data, b"\x10\0\0\0\0\0\0\0{\"x\": 1}").unwrap();
+    fails_with_2(
+        &["train", "--config", config.to_str().unwrap(), "--resume"],
+        &["expert.safetensors", "not a valid tunnelbench dataset"],
+    );
+}

@@ -180,6 +180,74 @@ pub fn candidate_direction(
     (rho_m > 1e-9).then(|| (d.y.atan2(d.x), d.z.atan2(rho_m)))
 }
 
+/// What labelling needs of one candidate path, the form datasets store: its body-frame
+/// direction at arc length `delta_max_m` and its gain. Rotating the robot's view about the
+/// vertical axis turns `azimuth_rad` and leaves the rest, so augmentation needs no more.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CandidateRecord {
+    /// Body-frame azimuth of the path's point at `delta_max_m` [rad] (0 when not viable).
+    pub azimuth_rad: f64,
+    /// Body-frame elevation of that point [rad] (0 when not viable).
+    pub elevation_rad: f64,
+    /// The expert's expected gain for the path (planner units).
+    pub gain: f64,
+    /// The path reaches `delta_max_m` (see the module docs).
+    pub viable: bool,
+}
+
+impl CandidateRecord {
+    /// This record seen from a robot turned by `-angle_rad`: the direction turned by
+    /// `angle_rad` counter-clockwise, wrapped to `(-pi, pi]`.
+    pub fn rotated(self, angle_rad: f64) -> CandidateRecord {
+        CandidateRecord {
+            azimuth_rad: if self.viable {
+                wrap_angle(self.azimuth_rad + angle_rad)
+            } else {
+                0.0
+            },
+            ..self
+        }
+    }
+}
+
+/// The records of an expert plan's candidates seen from `pose` (direction at `delta_max_m`).
+pub fn candidate_records(
+    candidates: &[CandidatePath],
+    pose: &Pose,
+    delta_max_m: f64,
+) -> Result<Vec<CandidateRecord>, LabelError> {
+    if !finite_pose(pose) {
+        return Err(LabelError::NonFinitePose);
+    }
+    candidates
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let finite = c.gain.is_finite()
+                && c.waypoints
+                    .iter()
+                    .all(|w| w.position_m.is_finite() && w.yaw_rad.is_finite());
+            if !finite {
+                return Err(LabelError::NonFiniteCandidate(i));
+            }
+            Ok(match candidate_direction(c, pose, delta_max_m) {
+                Some((azimuth_rad, elevation_rad)) => CandidateRecord {
+                    azimuth_rad,
+                    elevation_rad,
+                    gain: c.gain,
+                    viable: true,
+                },
+                None => CandidateRecord {
+                    azimuth_rad: 0.0,
+                    elevation_rad: 0.0,
+                    gain: c.gain,
+                    viable: false,
+                },
+            })
+        })
+        .collect()
+}
+
 /// A kept path of an octant.
 #[derive(Debug, Clone, Copy)]
 struct Kept {
@@ -208,26 +276,25 @@ pub fn label(
     cfg: &LabelConfig,
 ) -> Result<OctantLabels, LabelError> {
     cfg.validate()?;
-    if !finite_pose(pose) {
-        return Err(LabelError::NonFinitePose);
-    }
+    label_records(&candidate_records(candidates, pose, cfg.delta_max_m)?)
+}
+
+/// Labels candidate records (the rule of the module docs; [`label`] is this on the records
+/// of whole paths).
+pub fn label_records(records: &[CandidateRecord]) -> Result<OctantLabels, LabelError> {
     let mut kept: [Option<Kept>; OCTANTS] = [None; OCTANTS];
-    for (i, c) in candidates.iter().enumerate() {
-        let finite = c.gain.is_finite()
-            && c.waypoints
-                .iter()
-                .all(|w| w.position_m.is_finite() && w.yaw_rad.is_finite());
-        if !finite {
+    for (i, r) in records.iter().enumerate() {
+        if !(r.gain.is_finite() && r.azimuth_rad.is_finite() && r.elevation_rad.is_finite()) {
             return Err(LabelError::NonFiniteCandidate(i));
         }
-        let Some((az, el)) = candidate_direction(c, pose, cfg.delta_max_m) else {
+        if !r.viable {
             continue;
-        };
-        let o = Octant::of_azimuth(az);
-        let off = wrap_angle(az - o.axis_rad()).clamp(-FRAC_PI_8, FRAC_PI_8);
+        }
+        let o = Octant::of_azimuth(r.azimuth_rad);
+        let off = wrap_angle(r.azimuth_rad - o.axis_rad()).clamp(-FRAC_PI_8, FRAC_PI_8);
         let k = Kept {
-            gain: c.gain,
-            offsets: [off as f32, el as f32],
+            gain: r.gain,
+            offsets: [off as f32, r.elevation_rad as f32],
         };
         let slot = &mut kept[o.index()];
         if slot.is_none_or(|old| preference(&k, &old) == Ordering::Greater) {
@@ -251,6 +318,29 @@ pub fn label(
         labels.offsets[o] = k.offsets;
     }
     Ok(labels)
+}
+
+/// The labels of `records` augmented by `k` columns of `cols` (the images rolled by `k`
+/// columns see the world turned by `k * 360 / cols` deg counter-clockwise): the records turned
+/// by that angle, relabelled. The image side is [`RangeImage::roll_columns`] with the same `k`.
+pub fn augment_records(
+    records: &[CandidateRecord],
+    k: i32,
+    cols: usize,
+    cfg: &LabelConfig,
+) -> Result<OctantLabels, LabelError> {
+    if k.unsigned_abs() > cfg.max_shift_columns {
+        return Err(LabelError::ShiftOutOfRange {
+            k,
+            max: cfg.max_shift_columns,
+        });
+    }
+    if cols == 0 {
+        return Err(LabelError::ImageMismatch);
+    }
+    let angle_rad = k as f64 * TAU / cols as f64;
+    let turned: Vec<CandidateRecord> = records.iter().map(|r| r.rotated(angle_rad)).collect();
+    label_records(&turned)
 }
 
 /// The candidates rotated by `angle_rad` (counter-clockwise) about the vertical axis through
@@ -609,6 +699,28 @@ mod tests {
             prop_assert_eq!(&aug.images[0], &project(&turned, &icfg).unwrap());
             prop_assert_eq!(&aug.images[1], &imgs[1].roll_columns(45));
             assert_shifted(&label(&cands, &pose, &cfg).unwrap(), &aug.labels, 4)?;
+        }
+
+        /// Augmenting the stored records (what a dataset keeps of each path) gives the labels
+        /// of augmenting the whole paths, for every shift in +-80 deg.
+        #[test]
+        fn records_augment_as_the_paths_do((pose, cands) in sample_strategy(), k in -20i32..=20) {
+            let cfg = LabelConfig::default();
+            let turn = k as f64 * TAU / 90.0;
+            prop_assume!(clear_of_boundaries(&cands, &pose, 1e-6));
+            prop_assume!(clear_of_boundaries(&rotate_candidates(&cands, &pose, turn), &pose, 1e-6));
+            let imgs: [RangeImage; 3] = std::array::from_fn(|_| RangeImage::empty(16, 90));
+            let whole = augment(&imgs, &cands, &pose, k, &cfg).unwrap().labels;
+            let records = candidate_records(&cands, &pose, cfg.delta_max_m).unwrap();
+            prop_assert_eq!(records.len(), cands.len());
+            let stored = augment_records(&records, k, 90, &cfg).unwrap();
+            prop_assert_eq!(stored.scores, whole.scores);
+            for o in 0..OCTANTS {
+                for j in 0..2 {
+                    prop_assert!((stored.offsets[o][j] - whole.offsets[o][j]).abs() < 1e-5);
+                }
+            }
+            prop_assert_eq!(label_records(&records).unwrap(), label(&cands, &pose, &cfg).unwrap());
         }
 
         /// Score and offset invariants, and independence of candidate order.

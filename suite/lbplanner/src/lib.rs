@@ -46,8 +46,9 @@ pub mod range_image;
 
 pub use choice::{Choice, ChoiceError, choose, is_forward, path_2m};
 pub use labels::{
-    Augmented, LabelConfig, LabelError, OCTANTS, Octant, OctantLabels, augment,
-    candidate_direction, label, rotate_candidates,
+    Augmented, CandidateRecord, LabelConfig, LabelError, OCTANTS, Octant, OctantLabels, augment,
+    augment_records, candidate_direction, candidate_records, label, label_records,
+    rotate_candidates,
 };
 pub use model_info::{ModelInfo, TensorInfo, model_info};
 pub use planner::{LbConfig, LbError, LbPlanner};

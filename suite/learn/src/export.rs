@@ -65,18 +65,7 @@ static INIT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// experiments; never a shipped model).
 pub fn init_onnx(config: &NetConfig, seed: u64) -> Result<(PolicyNet, Vec<u8>), LearnError> {
     let device = crate::device();
-    let net = {
-        // burn's generator is process-wide: hold the lock from seeding to the last draw so that
-        // concurrent initialisations (parallel tests, say) cannot interleave their draws.
-        let _guard = INIT_LOCK
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        device.seed(seed);
-        let net = config.init(&device)?;
-        // burn draws parameters lazily, on first use: use them all while the lock is held.
-        drop(net.forward(Tensor::<4>::zeros(INPUT_SHAPE, &device)));
-        net
-    };
+    let net = seeded_net(config, seed)?;
     let config_json = serde_json::to_string(config)?;
     let meta = ExportMetadata::default()
         .with("tunnelbench.kind", "random-init")
@@ -84,6 +73,22 @@ pub fn init_onnx(config: &NetConfig, seed: u64) -> Result<(PolicyNet, Vec<u8>), 
         .with("tunnelbench.net_config", config_json);
     let bytes = export_onnx(&net, &device, &meta)?;
     Ok((net, bytes))
+}
+
+/// A network with its weights drawn from burn's generator seeded with `seed` (the same seed
+/// gives the same weights).
+pub(crate) fn seeded_net(config: &NetConfig, seed: u64) -> Result<PolicyNet, LearnError> {
+    let device = crate::device();
+    // burn's generator is process-wide: hold the lock from seeding to the last draw so that
+    // concurrent initialisations (parallel tests, say) cannot interleave their draws.
+    let _guard = INIT_LOCK
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    device.seed(seed);
+    let net = config.init(&device)?;
+    // burn draws parameters lazily, on first use: use them all while the lock is held.
+    drop(net.forward(Tensor::<4>::zeros(INPUT_SHAPE, &device)));
+    Ok(net)
 }
 
 /// Renames the graph's single runtime input and its three outputs to the contract's names.

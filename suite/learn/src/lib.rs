@@ -2,15 +2,20 @@
 //! that `lbplanner` runs through `ort`.
 //!
 //! The backend is burn's pure-Rust CPU backend `flex` ([`device`]); nothing here needs an
-//! accelerator or a download. Expert data collection and DAgger build on these pieces.
+//! accelerator or a download. Expert data ([`dataset`]) and training ([`train`]) build on these pieces; DAgger
+//! rounds are driven by the command line, which joins them to the episode harness.
 
+pub mod dataset;
 pub mod export;
 pub mod loss;
 pub mod net;
+pub mod train;
 
+pub use dataset::{Dataset, DatasetError, EpisodeInfo, Header, Sample, WorldFile};
 pub use export::{ExportMetadata, export_onnx, init_onnx};
 pub use loss::{LossParts, LossWeights, Targets, loss};
 pub use net::{NetConfig, PolicyNet, PolicyOutput};
+pub use train::{EpochRecord, Losses, Prepared, StepReport, TrainConfig, Trainer};
 
 /// Why a learning step failed.
 #[derive(Debug, thiserror::Error)]
@@ -32,6 +37,17 @@ pub enum LearnError {
     /// The exported file does not decode or lacks the contract's tensors.
     #[error("exported ONNX graph: {0}")]
     Graph(String),
+    /// A training loss became NaN or infinite.
+    #[error("training diverged: non-finite loss at epoch {epoch}, step {step}")]
+    Diverged {
+        /// Epoch, from 1.
+        epoch: usize,
+        /// Step in the epoch, from 1.
+        step: usize,
+    },
+    /// A checkpoint could not be written or read.
+    #[error("checkpoint {0}")]
+    Checkpoint(String),
 }
 
 /// The CPU device every function here runs on (burn's pure-Rust `flex` backend).

@@ -62,6 +62,13 @@ pub struct EpisodeConfig {
     pub path_timeout_slack_s: f64,
     /// Spread ray casting and coverage over rayon threads (results are identical).
     pub parallel_sensing: bool,
+    /// Replan once this far along the current path [m], whatever its length: the expert's
+    /// trigger during data collection ("about every 2 m", as the paper). `None` (the
+    /// default) flies every path to its end.
+    pub replan_after_m: Option<f64>,
+    /// Arc length at which an iteration's path direction is taken for the records [m] (2.0:
+    /// the policy's path length and the labels' delta_max).
+    pub direction_arc_m: f64,
 }
 
 impl Default for EpisodeConfig {
@@ -81,6 +88,8 @@ impl Default for EpisodeConfig {
             path_timeout_factor: 3.0,
             path_timeout_slack_s: 5.0,
             parallel_sensing: true,
+            replan_after_m: None,
+            direction_arc_m: 2.0,
         }
     }
 }
@@ -226,6 +235,14 @@ pub(crate) fn validate(c: &EpisodeConfig) -> Result<(), EpisodeError> {
     }
     if !(c.path_timeout_slack_s >= 0.0 && c.path_timeout_slack_s.is_finite()) {
         return bad("path_timeout_slack_s", "must be finite and >= 0");
+    }
+    if c.replan_after_m
+        .is_some_and(|d| !(d > 0.0 && d.is_finite()))
+    {
+        return bad("replan_after_m", "must be finite and > 0");
+    }
+    if !(c.direction_arc_m > 0.0 && c.direction_arc_m.is_finite()) {
+        return bad("direction_arc_m", "must be finite and > 0");
     }
     Ok(())
 }

@@ -9,8 +9,10 @@ pub mod episode;
 pub mod record;
 pub mod result;
 pub mod runner;
+pub mod shadow;
 
 pub use episode::{ComputeCharge, EpisodeConfig, EpisodeError, EpisodeSetup, Progress};
 pub use record::{NullRecorder, RecordError, Recorder};
 pub use result::{EpisodeResult, Provenance, Termination};
-pub use runner::{End, Episode, run_episode};
+pub use runner::{End, Episode, run_episode, run_episode_with};
+pub use shadow::{Extras, Flown, IterationSink, IterationView, Shadow};

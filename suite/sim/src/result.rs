@@ -96,6 +96,43 @@ pub struct IterationRecord {
     pub error: Option<String>,
     /// The planner's named figures for this call (see `Plan::stats`).
     pub stats: std::collections::BTreeMap<String, f64>,
+    /// Body-frame `[azimuth, elevation]` [rad] of the returned path at
+    /// `EpisodeConfig::direction_arc_m` (none without a path).
+    #[serde(default)]
+    pub direction_rad: Option<[f64; 2]>,
+    /// What the shadow planner did at this call, when there is one.
+    #[serde(default)]
+    pub shadow: Option<ShadowRecord>,
+}
+
+/// The shadow planner at one planning call (see `sim::shadow`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShadowRecord {
+    /// Wall time of its `plan()` [s] (never charged to the mission).
+    pub compute_time_s: f64,
+    /// Candidate paths it reported.
+    pub candidates: usize,
+    /// Body-frame `[azimuth, elevation]` [rad] of its path at `direction_arc_m`.
+    pub direction_rad: Option<[f64; 2]>,
+    /// It said done.
+    pub done: bool,
+    /// Its error, if any.
+    pub error: Option<String>,
+    /// Its path was flown instead of the planner's.
+    pub took_over: bool,
+}
+
+/// The shadow planner over an episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShadowSummary {
+    /// Its name.
+    pub planner: String,
+    /// Statistics of its `plan()` wall time [s] (apart from the planner's, never charged).
+    pub compute_time_s: TimeStats,
+    /// Statistics of its `observe()` wall time [s].
+    pub mapping_time_s: TimeStats,
+    /// Calls at which its path was flown instead of the planner's.
+    pub take_overs: usize,
 }
 
 /// One sample of explored volume over time (one per LiDAR sweep and per planning call).
@@ -241,6 +278,9 @@ pub struct EpisodeResult {
     pub volume_series: Vec<VolumeSample>,
     /// Robot poses at 1 Hz of flight time, with their mission time [s].
     pub trajectory: Vec<(f64, Pose)>,
+    /// The shadow planner's summary, when one ran.
+    #[serde(default)]
+    pub shadow: Option<ShadowSummary>,
 }
 
 /// Exploration rates `(with compute, flight only)` of a volume series: V(t*) / t*, t* the

@@ -18,9 +18,14 @@ use crate::episode::{
 };
 use crate::record::{RecordError, Recorder};
 use crate::result::{
-    EpisodeResult, IterationRecord, Provenance, ScenarioInfo, Termination, TimeStats, VolumeSample,
-    exploration_rates,
+    EpisodeResult, IterationRecord, Provenance, ScenarioInfo, ShadowRecord, ShadowSummary,
+    Termination, TimeStats, VolumeSample, exploration_rates,
 };
+use crate::shadow::{Extras, Flown, IterationView, path_direction, path_is_clear};
+
+/// Step of the take-over check's sweep of the robot box along a path [m] (half a coverage
+/// voxel at the default 0.2 m).
+const CLEAR_CHECK_STEP_M: f64 = 0.1;
 
 /// How an episode ended: the termination and a sentence saying why.
 pub type End = (Termination, String);
@@ -31,9 +36,28 @@ pub fn run_episode(
     config: &EpisodeConfig,
     planner: &mut dyn Planner,
     recorder: &mut dyn Recorder,
+    on_progress: impl FnMut(&Progress),
+) -> Result<EpisodeResult, EpisodeError> {
+    run_episode_with(
+        setup,
+        config,
+        planner,
+        recorder,
+        Extras::default(),
+        on_progress,
+    )
+}
+
+/// Runs one episode to its end with a shadow planner and/or an iteration sink.
+pub fn run_episode_with<'a>(
+    setup: EpisodeSetup<'a>,
+    config: &'a EpisodeConfig,
+    planner: &'a mut dyn Planner,
+    recorder: &'a mut dyn Recorder,
+    extras: Extras<'a>,
     mut on_progress: impl FnMut(&Progress),
 ) -> Result<EpisodeResult, EpisodeError> {
-    let mut episode = Episode::start(setup, config, planner, recorder)?;
+    let mut episode = Episode::start_with(setup, config, planner, recorder, extras)?;
     let end = loop {
         if episode.needs_plan()
             && let Some(end) = episode.plan()?
@@ -63,6 +87,9 @@ pub struct Episode<'a> {
     config: &'a EpisodeConfig,
     planner: &'a mut dyn Planner,
     recorder: &'a mut dyn Recorder,
+    extras: Extras<'a>,
+    shadow_compute: Vec<f64>,
+    take_overs: usize,
     scenario: ScenarioInfo,
     provenance: Provenance,
     planner_config: serde_json::Value,
@@ -89,6 +116,8 @@ pub struct Episode<'a> {
     /// Flight time by which the current path must be done; `None` = no path (plan next).
     path_deadline_s: Option<f64>,
     path_started_flight_s: f64,
+    /// Distance flown since the current path started [m] (for `replan_after_m`).
+    path_flown_m: f64,
     command: Option<Command>,
 }
 
@@ -100,6 +129,18 @@ impl<'a> Episode<'a> {
         config: &'a EpisodeConfig,
         planner: &'a mut dyn Planner,
         recorder: &'a mut dyn Recorder,
+    ) -> Result<Self, EpisodeError> {
+        Self::start_with(setup, config, planner, recorder, Extras::default())
+    }
+
+    /// [`Episode::start`] with a shadow planner and/or an iteration sink (the shadow is reset
+    /// and sees the first sweep too).
+    pub fn start_with(
+        setup: EpisodeSetup<'a>,
+        config: &'a EpisodeConfig,
+        planner: &'a mut dyn Planner,
+        recorder: &'a mut dyn Recorder,
+        extras: Extras<'a>,
     ) -> Result<Self, EpisodeError> {
         validate(config)?;
         let wall_start = Instant::now();
@@ -116,6 +157,7 @@ impl<'a> Episode<'a> {
             keep: config.scans_in_observation.max(1),
             parallel: config.parallel_sensing,
             mapping_s: Vec::new(),
+            shadow_mapping_s: Vec::new(),
             series: Vec::new(),
         };
         let tracker = PathTracker::new(config.mpc.clone(), config.vehicle.clone())?;
@@ -132,6 +174,9 @@ impl<'a> Episode<'a> {
             config,
             planner,
             recorder,
+            extras,
+            shadow_compute: Vec::new(),
+            take_overs: 0,
             scenario: setup.scenario,
             provenance: setup.provenance,
             planner_config: setup.planner_config,
@@ -157,9 +202,13 @@ impl<'a> Episode<'a> {
             paths_planned: 0,
             path_deadline_s: None,
             path_started_flight_s: 0.0,
+            path_flown_m: 0.0,
             command: None,
         };
         episode.planner.reset();
+        if let Some(shadow) = episode.extras.shadow.as_mut() {
+            shadow.planner.reset();
+        }
         episode.recorder.world(world.surface())?;
         episode.sense()?;
         Ok(episode)
@@ -196,6 +245,44 @@ impl<'a> Episode<'a> {
             Ok(plan) => (plan, None),
             Err(e) => (Plan::default(), Some(e)),
         };
+        // The shadow plans on the same observation; its time is never charged.
+        let shadow = self.extras.shadow.as_mut().map(|s| {
+            let t = Instant::now();
+            let out = s.planner.plan(&obs);
+            (out, t.elapsed().as_secs_f64(), s.take_over)
+        });
+        let mut shadow_record = None;
+        let mut shadow_out = None;
+        let mut flown = Flown::Planner;
+        if let Some((out, took, take_over)) = shadow {
+            self.shadow_compute.push(took);
+            let (splan, serror) = match out {
+                Ok(p) => (p, None),
+                Err(e) => (Plan::default(), Some(e)),
+            };
+            // A failed plan or a path into a wall is taken over; "done" is the planner's call.
+            let planner_ok = error.is_none()
+                && (plan.done
+                    || path_is_clear(
+                        self.world,
+                        &self.config.robot,
+                        &plan.path,
+                        CLEAR_CHECK_STEP_M,
+                    ));
+            if take_over && !planner_ok && serror.is_none() {
+                flown = Flown::Shadow;
+                self.take_overs += 1;
+            }
+            shadow_record = Some(ShadowRecord {
+                compute_time_s: took,
+                candidates: splan.candidates.len(),
+                direction_rad: path_direction(&pose, &splan.path, self.config.direction_arc_m),
+                done: splan.done,
+                error: serror.as_ref().map(ToString::to_string),
+                took_over: flown == Flown::Shadow,
+            });
+            shadow_out = Some((splan, serror));
+        }
         self.iterations.push(IterationRecord {
             index: self.iterations.len(),
             mission_time_s: self.mission_s,
@@ -210,7 +297,21 @@ impl<'a> Episode<'a> {
             done: plan.done,
             error: error.as_ref().map(ToString::to_string),
             stats: plan.stats.clone(),
+            direction_rad: path_direction(&pose, &plan.path, self.config.direction_arc_m),
+            shadow: shadow_record,
         });
+        if let Some(sink) = self.extras.sink.as_mut() {
+            sink.iteration(&IterationView {
+                obs: &obs,
+                plan: &plan,
+                shadow: shadow_out.as_ref().map(|(p, _)| p),
+                flown,
+            });
+        }
+        let (plan, error) = match (flown, shadow_out) {
+            (Flown::Shadow, Some(taken)) => taken,
+            _ => (plan, error),
+        };
         self.hasher.update(b"plan");
         for w in &plan.path {
             hash_pose(&mut self.hasher, &Pose::new(w.position_m, w.yaw_rad));
@@ -222,19 +323,24 @@ impl<'a> Episode<'a> {
         {
             self.recorder.debug_view(self.mission_s, &view)?;
         }
+        let who = if flown == Flown::Shadow {
+            "the shadow planner (taking over)"
+        } else {
+            "the planner"
+        };
         if let Some(e) = error {
             return Ok(Some((Termination::PlannerError, e.to_string())));
         }
         if plan.done {
             return Ok(Some((
                 Termination::Done,
-                "the planner reported exploration complete".into(),
+                format!("{who} reported exploration complete"),
             )));
         }
         if plan.path.len() < 2 {
-            let e = PlanError::NoPath(
-                "the planner returned a path with fewer than two waypoints".into(),
-            );
+            let e = PlanError::NoPath(format!(
+                "{who} returned a path with fewer than two waypoints"
+            ));
             return Ok(Some((Termination::PlannerError, e.to_string())));
         }
         if plan
@@ -242,7 +348,7 @@ impl<'a> Episode<'a> {
             .iter()
             .any(|w| !(w.position_m.is_finite() && w.yaw_rad.is_finite()))
         {
-            let e = PlanError::Internal("the planner returned a non-finite waypoint".into());
+            let e = PlanError::Internal(format!("{who} returned a non-finite waypoint"));
             return Ok(Some((Termination::PlannerError, e.to_string())));
         }
         // The compute charge may already have used the budget: the path is not flown.
@@ -252,6 +358,7 @@ impl<'a> Episode<'a> {
         self.paths_planned += 1;
         self.tracker.set_path(&plan.path, self.quad.state());
         self.path_started_flight_s = self.flight_s;
+        self.path_flown_m = 0.0;
         let nominal = plan.length_m() / self.config.mpc.cruise_speed_m_s;
         self.path_deadline_s = Some(
             self.flight_s
@@ -288,7 +395,9 @@ impl<'a> Episode<'a> {
         self.flight_s += dt;
         self.mission_s += dt;
         let pose = self.quad.pose();
-        self.distance_m += (pose.position_m - before).length();
+        let moved_m = (pose.position_m - before).length();
+        self.distance_m += moved_m;
+        self.path_flown_m += moved_m;
         hash_pose(&mut self.hasher, &pose);
         self.recorder.pose(self.mission_s, &pose)?;
         if self.step.is_multiple_of(self.steps_per_second) {
@@ -320,6 +429,10 @@ impl<'a> Episode<'a> {
             self.mission_s,
             self.flight_s,
             &mut *self.planner,
+            match self.extras.shadow.as_mut() {
+                Some(s) => Some(&mut *s.planner),
+                None => None,
+            },
             &mut *self.recorder,
         )?;
         if grew {
@@ -343,6 +456,10 @@ impl<'a> Episode<'a> {
     pub fn check_limits(&mut self) -> Option<End> {
         if self.tracker.finished(self.quad.state())
             || self.path_deadline_s.is_some_and(|d| self.flight_s >= d)
+            || self
+                .config
+                .replan_after_m
+                .is_some_and(|d| self.path_deadline_s.is_some() && self.path_flown_m >= d)
         {
             self.path_deadline_s = None;
         }
@@ -383,6 +500,12 @@ impl<'a> Episode<'a> {
         scenario.interior_volume_m3 = self.sensors.coverage.interior_volume_m3();
         scenario.mission_budget_s = self.budget_s;
         let mission_s = self.mission_s;
+        let shadow = self.extras.shadow.as_ref().map(|s| ShadowSummary {
+            planner: s.planner.name().to_string(),
+            compute_time_s: TimeStats::of(&self.shadow_compute),
+            mapping_time_s: TimeStats::of(&self.sensors.shadow_mapping_s),
+            take_overs: self.take_overs,
+        });
         Ok(EpisodeResult {
             schema_version: crate::result::SCHEMA_VERSION,
             scenario,
@@ -415,6 +538,7 @@ impl<'a> Episode<'a> {
             iterations: self.iterations,
             volume_series,
             trajectory: self.trajectory,
+            shadow,
         })
     }
 }
@@ -429,6 +553,7 @@ struct Sensors {
     keep: usize,
     parallel: bool,
     mapping_s: Vec<f64>,
+    shadow_mapping_s: Vec<f64>,
     series: Vec<VolumeSample>,
 }
 
@@ -442,6 +567,7 @@ impl Sensors {
         mission_s: f64,
         flight_s: f64,
         planner: &mut dyn Planner,
+        shadow: Option<&mut dyn Planner>,
         recorder: &mut dyn Recorder,
     ) -> Result<bool, RecordError> {
         let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ self.scan_index;
@@ -455,6 +581,11 @@ impl Sensors {
         let t = Instant::now();
         planner.observe(&scan);
         self.mapping_s.push(t.elapsed().as_secs_f64());
+        if let Some(shadow) = shadow {
+            let t = Instant::now();
+            shadow.observe(&scan);
+            self.shadow_mapping_s.push(t.elapsed().as_secs_f64());
+        }
         recorder.scan(&scan)?;
         self.scans.push_front(scan);
         self.scans.truncate(self.keep);

@@ -295,3 +295,136 @@ fn the_episode_json_layout_is_the_golden_one() {
          new layout:\n{text}"
     );
 }
+
+/// Counts the iterations a sink sees and which plan each flew.
+#[derive(Default)]
+struct Tally {
+    flown: Vec<sim::Flown>,
+    shadow_seen: usize,
+}
+
+impl sim::IterationSink for Tally {
+    fn iteration(&mut self, view: &sim::IterationView<'_>) {
+        self.flown.push(view.flown);
+        self.shadow_seen += usize::from(view.shadow.is_some());
+    }
+}
+
+fn run_with_shadow(
+    config: &EpisodeConfig,
+    main: impl FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError>,
+    shadow: impl FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError>,
+    take_over: bool,
+) -> (EpisodeResult, Tally) {
+    let (scenario, world) = straight();
+    let mut planner = Scripted {
+        script: main,
+        calls: 0,
+    };
+    let mut expert = Scripted {
+        script: shadow,
+        calls: 0,
+    };
+    let mut tally = Tally::default();
+    let r = sim::run_episode_with(
+        EpisodeSetup::new(&world, &scenario, 1),
+        config,
+        &mut planner,
+        &mut NullRecorder,
+        sim::Extras {
+            shadow: Some(sim::Shadow {
+                planner: &mut expert,
+                take_over,
+            }),
+            sink: Some(&mut tally),
+        },
+        |_| {},
+    )
+    .unwrap();
+    (r, tally)
+}
+
+/// Into the tube's wall: 6 m to the side.
+fn into_the_wall(_: usize, obs: &Observation<'_>) -> Result<Plan, PlanError> {
+    Ok(line_to(obs, 0.0, 6.0))
+}
+
+#[test]
+fn the_shadow_takes_over_a_path_into_a_wall_and_never_changes_a_clear_one() {
+    // The novice steers into the wall; with take-over the expert's legs are flown instead.
+    let (r, tally) = run_with_shadow(&deterministic(), into_the_wall, two_legs_then_done, true);
+    assert_eq!(r.termination, Termination::Done, "{}", r.termination_detail);
+    assert!(r.termination_detail.contains("shadow"));
+    assert_eq!(r.collisions, 0);
+    assert_eq!(tally.flown, vec![sim::Flown::Shadow; 3]);
+    assert_eq!(tally.shadow_seen, 3);
+    let summary = r.shadow.as_ref().unwrap();
+    assert_eq!(summary.take_overs, 3);
+    assert_eq!(summary.compute_time_s.count, 3);
+    assert!(
+        r.iterations
+            .iter()
+            .all(|i| i.shadow.as_ref().unwrap().took_over)
+    );
+    // The records keep both directions: the novice's to the side, the expert's ahead.
+    let first = &r.iterations[0];
+    let novice = first.direction_rad.unwrap();
+    let expert = first.shadow.as_ref().unwrap().direction_rad.unwrap();
+    assert!(
+        (novice[0] - std::f64::consts::FRAC_PI_2).abs() < 0.05,
+        "{novice:?}"
+    );
+    assert!(expert[0].abs() < 0.05, "{expert:?}");
+    // Without take-over the shadow only watches: the novice flies into the wall.
+    let (r, tally) = run_with_shadow(&deterministic(), into_the_wall, two_legs_then_done, false);
+    assert_eq!(r.termination, Termination::Collision);
+    assert_eq!(tally.flown, vec![sim::Flown::Planner]);
+    // A clear novice path is flown even with take-over on, and the flight equals a run
+    // without any shadow (same hash): the shadow costs the mission nothing.
+    let (with, _) = run_with_shadow(&deterministic(), two_legs_then_done, into_the_wall, true);
+    let alone = run(&deterministic(), two_legs_then_done);
+    assert_eq!(with.shadow.as_ref().unwrap().take_overs, 0);
+    assert_eq!(with.trajectory_hash, alone.trajectory_hash);
+}
+
+#[test]
+fn replan_after_m_triggers_a_new_plan_every_leg() {
+    // One 30 m path, asked again after every 2 m of flight.
+    let config = EpisodeConfig {
+        replan_after_m: Some(2.0),
+        budget_s: Some(40.0),
+        ..deterministic()
+    };
+    let r = run(&config, |_, obs| Ok(line_to(obs, 30.0, 0.0)));
+    assert!(r.iterations.len() >= 8, "{} iterations", r.iterations.len());
+    for w in r.iterations.windows(2).skip(1) {
+        let leg = (w[1].pose.position_m - w[0].pose.position_m).length();
+        assert!((1.9..2.6).contains(&leg), "leg of {leg} m");
+    }
+    let alone = run(
+        &EpisodeConfig {
+            budget_s: Some(40.0),
+            ..deterministic()
+        },
+        |_, obs| Ok(line_to(obs, 30.0, 0.0)),
+    );
+    assert_eq!(alone.iterations.len(), 1);
+    let bad = EpisodeConfig {
+        replan_after_m: Some(0.0),
+        ..deterministic()
+    };
+    let (scenario, world) = straight();
+    let mut p = Scripted {
+        script: two_legs_then_done,
+        calls: 0,
+    };
+    let e = sim::run_episode(
+        EpisodeSetup::new(&world, &scenario, 1),
+        &bad,
+        &mut p,
+        &mut NullRecorder,
+        |_| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("replan_after_m"), "{e}");
+}
