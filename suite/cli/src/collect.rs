@@ -187,13 +187,16 @@ fn world_hash(scenario: &scenario::Scenario) -> String {
 
 /// Flies every (world, seed) of `cfg` with `flyer` and returns the samples as one dataset, in
 /// job order (so the same inputs give the same dataset whatever the thread timing). Flight is
-/// deterministic: planning time is not charged (`compute_charge: none`).
+/// deterministic: planning time is not charged (`compute_charge: none`). With `cache`, each
+/// finished episode is written there as its own dataset and read back instead of flown again,
+/// so an interrupted collection loses at most the episodes in flight.
 pub fn fly(
     cfg: &CollectConfig,
     flyer: &Flyer<'_>,
     expert: &gbplanner::GbConfig,
     labels: &LabelConfig,
     source: &str,
+    cache: Option<&Path>,
     bar: &ProgressBar,
 ) -> anyhow::Result<Dataset> {
     cfg.validate()?;
@@ -222,7 +225,12 @@ pub fn fly(
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&(w, seed)) = jobs.get(i) else { break };
                     let (scenario, world) = &worlds[w];
+                    let cached =
+                        cache.map(|c| c.join(format!("{}-seed{seed}.safetensors", scenario.name)));
                     let outcome = (|| -> anyhow::Result<Dataset> {
+                        if let Some(file) = cached.as_ref().filter(|f| f.is_file()) {
+                            return Ok(Dataset::read(file).map_err(BadInput::of)?);
+                        }
                         let mut setup = EpisodeSetup {
                             provenance: provenance.clone(),
                             planner_config: serde_json::to_value(expert)?,
@@ -303,6 +311,9 @@ pub fn fly(
                             iterations: result.iterations.len(),
                         });
                         d.samples = collector.samples;
+                        if let Some(file) = &cached {
+                            d.write(file)?;
+                        }
                         Ok(d)
                     })();
                     if let Ok(d) = &outcome {
@@ -378,6 +389,7 @@ pub fn collect(args: &CollectArgs) -> anyhow::Result<()> {
         &expert,
         &LabelConfig::default(),
         "expert",
+        None,
         &bar,
     )?;
     bar.finish_and_clear();

@@ -182,6 +182,31 @@ fn train_to(
     Ok(())
 }
 
+/// A fresh run reuses nothing of an earlier one: removes the work folder's datasets, episode
+/// caches, checkpoints and loss CSV (and nothing else).
+fn clear_work_dir(work_dir: &Path) -> anyhow::Result<()> {
+    let entries =
+        std::fs::read_dir(work_dir).with_context(|| format!("reading {}", work_dir.display()))?;
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let ours = name == "checkpoints"
+            || name == "loss.csv"
+            || name.ends_with("-episodes")
+            || name.ends_with(".safetensors");
+        if !ours {
+            continue;
+        }
+        let p = entry.path();
+        let removed = if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+        removed.with_context(|| format!("clearing {}", p.display()))?;
+    }
+    Ok(())
+}
+
 /// `tunnelbench train`.
 pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let cfg = read_config(&args.config)?;
@@ -189,6 +214,9 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let mut stages: Vec<StageTime> = Vec::new();
     std::fs::create_dir_all(&cfg.work_dir)
         .with_context(|| format!("creating {}", cfg.work_dir.display()))?;
+    if !args.resume {
+        clear_work_dir(&cfg.work_dir)?;
+    }
 
     // 1. Expert data.
     let t = Instant::now();
@@ -201,6 +229,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             &cfg.expert,
             &cfg.labels,
             "expert",
+            Some(&cfg.work_dir.join("expert-episodes")),
             &bar,
         );
         bar.finish_and_clear();
@@ -223,13 +252,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let checkpoints = cfg.work_dir.join("checkpoints");
     let mut trainer = match Trainer::latest_checkpoint(&checkpoints).filter(|_| args.resume) {
         Some(folder) => Trainer::resume(cfg.train.clone(), &folder)?,
-        None => {
-            if checkpoints.exists() {
-                std::fs::remove_dir_all(&checkpoints)
-                    .with_context(|| format!("clearing {}", checkpoints.display()))?;
-            }
-            Trainer::new(cfg.train.clone())?
-        }
+        None => Trainer::new(cfg.train.clone())?,
     };
     let mut rounds: Vec<RoundReport> = Vec::new();
     for round in 0..=cfg.dagger.rounds {
@@ -259,6 +282,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
                     &cfg.expert,
                     &cfg.labels,
                     &format!("dagger-{round}"),
+                    Some(&cfg.work_dir.join(format!("dagger-{round}-episodes"))),
                     &bar,
                 );
                 bar.finish_and_clear();

@@ -182,6 +182,9 @@ pub enum DatasetError {
     Invalid(String),
 }
 
+/// One tensor of the layout as written: name, dtype, shape, little-endian bytes.
+type RawTensor = (&'static str, Dtype, Vec<usize>, Vec<u8>);
+
 /// Samples with their header.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {
@@ -253,7 +256,7 @@ impl Dataset {
     }
 
     /// The tensors of the layout, in checksum order.
-    fn tensors(&self) -> Result<Vec<(&'static str, Dtype, Vec<usize>, Vec<u8>)>, DatasetError> {
+    fn tensors(&self) -> Result<Vec<RawTensor>, DatasetError> {
         let n = self.samples.len();
         for (i, s) in self.samples.iter().enumerate() {
             if s.images.len() != IMAGE_LEN {

@@ -426,8 +426,7 @@ impl<'a> Episode<'a> {
         let grew = self.sensors.sweep(
             self.world,
             self.quad.pose(),
-            self.mission_s,
-            self.flight_s,
+            (self.mission_s, self.flight_s),
             &mut *self.planner,
             match self.extras.shadow.as_mut() {
                 Some(s) => Some(&mut *s.planner),
@@ -558,14 +557,13 @@ struct Sensors {
 }
 
 impl Sensors {
-    /// One sweep from `pose`: coverage, the planner's `observe`, the recorder. True if the
-    /// sweep observed new volume.
+    /// One sweep from `pose` at (mission, flight) time: coverage, the planner's (and the
+    /// shadow's) `observe`, the recorder. True if the sweep observed new volume.
     fn sweep(
         &mut self,
         world: &World,
         pose: Pose,
-        mission_s: f64,
-        flight_s: f64,
+        (mission_s, flight_s): (f64, f64),
         planner: &mut dyn Planner,
         shadow: Option<&mut dyn Planner>,
         recorder: &mut dyn Recorder,
