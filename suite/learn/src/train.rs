@@ -313,34 +313,23 @@ impl Trainer {
         let steps = items.len().div_ceil(self.config.batch_size);
         let mut sum = Losses::default();
         let mut weight = 0.0;
-        // Module clones share their tensors: this is a handle, not a copy.
-        let mut net = self.net.clone();
         for (step, chunk) in items.chunks(self.config.batch_size).enumerate() {
-            let (x, target) = data.batch(chunk, &self.device);
-            let out = net.forward(x);
-            let parts = loss(&out, &target, &self.config.loss);
-            let total = scalar(parts.total.clone());
-            if !total.is_finite() {
-                return Err(LearnError::Diverged {
-                    epoch,
-                    step: step + 1,
-                });
-            }
+            let l = self.step(data, chunk).map_err(|_| LearnError::Diverged {
+                epoch,
+                step: step + 1,
+            })?;
             let n = chunk.len() as f64;
-            sum.total += total * n;
-            sum.scores += scalar(parts.scores) * n;
-            sum.offsets += scalar(parts.offsets) * n;
-            sum.reconstruction += scalar(parts.reconstruction) * n;
+            sum.total += l.total * n;
+            sum.scores += l.scores * n;
+            sum.offsets += l.offsets * n;
+            sum.reconstruction += l.reconstruction * n;
             weight += n;
-            let grads = GradientsParams::from_grads(parts.total.backward(), &net);
-            net = self.optim.step(self.config.learning_rate, net, grads);
             on_step(&StepReport {
                 step: step + 1,
                 steps,
-                loss: total,
+                loss: l.total,
             });
         }
-        self.net = net;
         let w = weight.max(1.0);
         let train = Losses {
             total: sum.total / w,
@@ -358,6 +347,30 @@ impl Trainer {
         };
         self.history.push(record);
         Ok(record)
+    }
+
+    /// One Adam step on the batch `items`; its losses before the step. A non-finite loss is
+    /// refused (`Diverged` with epoch and step 0) and leaves the network as it was.
+    pub fn step(&mut self, data: &Prepared, items: &[(u32, i32)]) -> Result<Losses, LearnError> {
+        let (x, target) = data.batch(items, &self.device);
+        let out = self.net.forward(x);
+        let parts = loss(&out, &target, &self.config.loss);
+        let total = scalar(parts.total.clone());
+        if !total.is_finite() {
+            return Err(LearnError::Diverged { epoch: 0, step: 0 });
+        }
+        let losses = Losses {
+            total,
+            scores: scalar(parts.scores),
+            offsets: scalar(parts.offsets),
+            reconstruction: scalar(parts.reconstruction),
+        };
+        let grads = GradientsParams::from_grads(parts.total.backward(), &self.net);
+        // Module clones share their tensors: this is a handle, not a copy.
+        self.net = self
+            .optim
+            .step(self.config.learning_rate, self.net.clone(), grads);
+        Ok(losses)
     }
 
     /// Mean losses and top-1 octant agreement of the network on `items` (no gradient).
