@@ -9,6 +9,7 @@ pub mod episode;
 pub mod record;
 pub mod result;
 pub mod runner;
+mod sensors;
 pub mod shadow;
 
 pub use episode::{ComputeCharge, EpisodeConfig, EpisodeError, EpisodeSetup, Progress};

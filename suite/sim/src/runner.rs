@@ -13,10 +13,12 @@ use planning::{Observation, Plan, PlanError, Planner, Pose, Scan};
 use vehicle::{Command, PathTracker, Quadrotor, VehicleState};
 use world::{Coverage, Lidar, World};
 
+use crate::sensors::Sensors;
+
 use crate::episode::{
     ComputeCharge, EpisodeConfig, EpisodeError, EpisodeSetup, Progress, validate,
 };
-use crate::record::{RecordError, Recorder};
+use crate::record::Recorder;
 use crate::result::{
     EpisodeResult, IterationRecord, Provenance, ScenarioInfo, ShadowRecord, ShadowSummary,
     Termination, TimeStats, VolumeSample, exploration_rates,
@@ -539,60 +541,6 @@ impl<'a> Episode<'a> {
             trajectory: self.trajectory,
             shadow,
         })
-    }
-}
-
-/// The LiDAR with what it feeds: coverage, the planner's scan window, the volume series.
-struct Sensors {
-    lidar: Lidar,
-    coverage: Coverage,
-    scans: VecDeque<Arc<Scan>>,
-    scan_index: u64,
-    seed: u64,
-    keep: usize,
-    parallel: bool,
-    mapping_s: Vec<f64>,
-    shadow_mapping_s: Vec<f64>,
-    series: Vec<VolumeSample>,
-}
-
-impl Sensors {
-    /// One sweep from `pose` at (mission, flight) time: coverage, the planner's (and the
-    /// shadow's) `observe`, the recorder. True if the sweep observed new volume.
-    fn sweep(
-        &mut self,
-        world: &World,
-        pose: Pose,
-        (mission_s, flight_s): (f64, f64),
-        planner: &mut dyn Planner,
-        shadow: Option<&mut dyn Planner>,
-        recorder: &mut dyn Recorder,
-    ) -> Result<bool, RecordError> {
-        let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ self.scan_index;
-        self.scan_index += 1;
-        let ranges = self.lidar.sweep(world, &pose, noise_seed, self.parallel);
-        let ends = self.lidar.ray_ends(&ranges, &pose);
-        let new = self
-            .coverage
-            .integrate(pose.position_m.as_vec3(), &ends, self.parallel);
-        let scan = Arc::new(self.lidar.scan(&ranges, pose, mission_s));
-        let t = Instant::now();
-        planner.observe(&scan);
-        self.mapping_s.push(t.elapsed().as_secs_f64());
-        if let Some(shadow) = shadow {
-            let t = Instant::now();
-            shadow.observe(&scan);
-            self.shadow_mapping_s.push(t.elapsed().as_secs_f64());
-        }
-        recorder.scan(&scan)?;
-        self.scans.push_front(scan);
-        self.scans.truncate(self.keep);
-        self.series.push(VolumeSample {
-            mission_time_s: mission_s,
-            flight_time_s: flight_s,
-            explored_volume_m3: self.coverage.explored_volume_m3(),
-        });
-        Ok(new > 0)
     }
 }
 
