@@ -107,7 +107,7 @@ pub fn loss_png_path(card: &Path) -> PathBuf {
     card.with_file_name(format!("{stem}-loss.png"))
 }
 
-/// Loss per head (train and validation) over epochs, log scale, one panel per head; a dashed
+/// Loss per head (train and validation) over epochs, one panel per head; a dashed
 /// line marks where DAgger rounds start (`supervised_epochs`).
 pub fn draw_loss_curves(
     history: &[EpochRecord],
@@ -137,22 +137,29 @@ pub fn draw_loss_curves(
                 .flat_map(|h| [pick(&h.train), pick(&h.validation)])
                 .filter(|v| v.is_finite() && *v > 0.0)
                 .collect();
-            let lo = values
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min)
-                .min(1.0);
-            let hi = values.iter().copied().fold(0.0, f64::max).max(lo * 10.0);
+            // A linear axis from 0: the curves' drop reads as a share of the loss.
+            let lo = 0.0;
+            let hi = values.iter().copied().fold(0.0, f64::max).max(1e-9) * 1.15;
             let mut chart = ChartBuilder::on(panel)
                 .caption(title, ("sans-serif", 20))
                 .margin(12)
                 .x_label_area_size(36)
                 .y_label_area_size(64)
-                .build_cartesian_2d(0.5..n + 0.5, (lo * 0.8..hi * 1.25).log_scale())?;
+                .build_cartesian_2d(0.5..n + 0.5, lo..hi)?;
             chart
                 .configure_mesh()
                 .x_desc("epoch")
                 .y_desc("loss")
+                // Whole epochs only.
+                .x_labels(history.len().clamp(1, 20))
+                .x_label_formatter(&|x| {
+                    if (x - x.round()).abs() < 1e-6 {
+                        format!("{x:.0}")
+                    } else {
+                        String::new()
+                    }
+                })
+                .y_label_formatter(&|y| format!("{y:.3}"))
                 .label_style(("sans-serif", 13))
                 .draw()?;
             let series = |f: fn(&EpochRecord) -> &Losses| -> Vec<(f64, f64)> {
@@ -177,7 +184,7 @@ pub fn draw_loss_curves(
                 let x = supervised_epochs as f64 + 0.5;
                 chart
                     .draw_series(DashedLineSeries::new(
-                        [(x, lo * 0.8), (x, hi * 1.25)],
+                        [(x, lo), (x, hi)],
                         6,
                         4,
                         BLACK.stroke_width(1),
@@ -294,7 +301,7 @@ pub fn write_card(c: &Card<'_>) -> anyhow::Result<()> {
     );
     let _ = writeln!(
         s,
-        "- after DAgger: {} samples; validation: {} samples from {} whole episodes (no augmented copy of them is trained on)",
+        "- after DAgger: {} samples; validation: {} samples from {} whole episode(s) (no augmented copy of them is trained on)",
         c.total_samples, c.validation_samples, c.validation_episodes
     );
     let _ = writeln!(
@@ -408,10 +415,15 @@ pub fn write_card(c: &Card<'_>) -> anyhow::Result<()> {
             st.wall_s
         );
     }
+    let machine = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
     let _ = writeln!(
         s,
-        "\nMachine: {} threads. Reproduce with `tunnelbench train --config {}` (same commit and seed: same expert dataset hash).",
-        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        "\nMachine: {} ({}, {} threads, {}), card written {}. Reproduce with `tunnelbench train --config {}` (same commit and seed: same expert dataset hash).",
+        machine.host,
+        machine.cpu,
+        machine.threads,
+        machine.os,
+        machine.started_utc,
         c.config_file.display()
     );
     crate::run::write_atomic(&cfg.card, s.as_bytes())
