@@ -171,14 +171,14 @@ pub fn draw_loss_curves(
             };
             chart
                 .draw_series(LineSeries::new(series(|h| &h.train), BLUE.stroke_width(2)))?
-                .label("train")
+                .label("train (mean over the epoch)")
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLUE.stroke_width(2)));
             chart
                 .draw_series(LineSeries::new(
                     series(|h| &h.validation),
                     RED.stroke_width(2),
                 ))?
-                .label("validation")
+                .label("validation (after the epoch)")
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], RED.stroke_width(2)));
             if supervised_epochs < history.len() {
                 let x = supervised_epochs as f64 + 0.5;
