@@ -118,10 +118,7 @@ impl Collector {
         }
         let pose = view.obs.pose;
         let candidates = candidate_records(&expert.candidates, &pose, self.labels.delta_max_m)?;
-        self.window.clear();
-        for scan in view.obs.scans.iter().take(lbplanner::WINDOW_LEN).rev() {
-            self.window.push(std::sync::Arc::clone(scan));
-        }
+        self.window.fill(view.obs.scans);
         let images = self.window.stack(&pose);
         let arc = self.labels.delta_max_m;
         Ok(Some(Sample {

@@ -255,6 +255,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         None => Trainer::new(cfg.train.clone())?,
     };
     let mut rounds: Vec<RoundReport> = Vec::new();
+    let mut prepared = None;
     for round in 0..=cfg.dagger.rounds {
         if round > 0 {
             // 3. A DAgger round: the novice (the network so far) flies, the expert labels.
@@ -304,10 +305,10 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
             data.extend(d);
         }
         let t = Instant::now();
-        let prepared = Prepared::new(&data, &cfg.labels, &cfg.train)?;
+        let p = prepared.insert(Prepared::new(&data, &cfg.labels, &cfg.train)?);
         let target = cfg.train.epochs + round * cfg.dagger.epochs_per_round;
         let before = trainer.epochs_done();
-        train_to(&mut trainer, &prepared, target, &cfg)?;
+        train_to(&mut trainer, p, target, &cfg)?;
         if let Some(r) = rounds.last_mut().filter(|_| round > 0) {
             r.validation = trainer
                 .history
@@ -338,7 +339,10 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     let png = card::loss_png_path(&cfg.card);
     card::draw_loss_curves(&trainer.history, cfg.train.epochs, &png)?;
     stages.push(StageTime::new("export and card", t, true));
-    let final_prepared = Prepared::new(&data, &cfg.labels, &cfg.train)?;
+    // The last stage's items are the final aggregate's: its split is the card's.
+    let (validation_samples, validation_episodes) = prepared.as_ref().map_or((0, 0), |p| {
+        (p.validation.len(), p.validation_episodes.len())
+    });
     let angle = card::mean_direction_angle_deg(&data);
     card::write_card(&card::Card {
         command: std::env::args().collect::<Vec<_>>().join(" "),
@@ -347,8 +351,8 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         dataset_hash: &dataset_hash,
         expert_counts,
         total_samples: data.samples.len(),
-        validation_samples: final_prepared.validation.len(),
-        validation_episodes: final_prepared.validation_episodes.len(),
+        validation_samples,
+        validation_episodes,
         history: &trainer.history,
         rounds: &rounds,
         info: &info,

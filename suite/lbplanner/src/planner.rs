@@ -3,7 +3,6 @@
 //! chosen direction (as in the paper).
 
 use std::path::Path;
-use std::sync::Arc;
 use std::time::Instant;
 
 use planning::{Observation, Plan, PlanError, Planner, wrap_angle};
@@ -146,10 +145,7 @@ impl Planner for LbPlanner {
         let t0 = Instant::now();
         // The harness hands over the last scans, newest first (its `scans_in_observation`, 3 by
         // default): the window is those, not a second copy kept through `observe`.
-        self.window.clear();
-        for scan in obs.scans.iter().take(WINDOW_LEN).rev() {
-            self.window.push(Arc::clone(scan));
-        }
+        self.window.fill(obs.scans);
         let images = self.window.stack(&obs.pose);
         let plane = ROWS * COLS;
         for (slot, image) in images.iter().enumerate() {

@@ -465,6 +465,13 @@ impl Window {
         self.scans.is_empty()
     }
 
+    /// Holds exactly the first [`WINDOW_LEN`] of `scans` (newest first, as an `Observation`
+    /// hands them over), forgetting the rest.
+    pub fn fill(&mut self, scans: &[Arc<Scan>]) {
+        self.scans.clear();
+        self.scans.extend(scans.iter().take(WINDOW_LEN).cloned());
+    }
+
     /// Forgets all scans (new episode).
     pub fn clear(&mut self) {
         self.scans.clear();

@@ -484,34 +484,15 @@ impl Dataset {
                 )));
             }
         }
-        let f32s = |b: &[u8]| -> Vec<f32> {
-            b.chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect()
-        };
-        let f64s = |b: &[u8]| -> Vec<f64> {
-            b.chunks_exact(8)
-                .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-                .collect()
-        };
-        let images = f32s(views[0].1.data());
-        let state = f64s(views[1].1.data());
-        let episode: Vec<u32> = views[2]
-            .1
-            .data()
-            .chunks_exact(4)
-            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
-        let time = f64s(views[3].1.data());
-        let start: Vec<u64> = views[4]
-            .1
-            .data()
-            .chunks_exact(8)
-            .map(|c| u64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
-            .collect();
-        let cands = f64s(views[5].1.data());
-        let expert = f64s(views[6].1.data());
-        let novice = f64s(views[7].1.data());
+        let data = |i: usize| views[i].1.data();
+        let images = from_le(data(0), f32::from_le_bytes);
+        let state = from_le(data(1), f64::from_le_bytes);
+        let episode = from_le(data(2), u32::from_le_bytes);
+        let time = from_le(data(3), f64::from_le_bytes);
+        let start = from_le(data(4), u64::from_le_bytes);
+        let cands = from_le(data(5), f64::from_le_bytes);
+        let expert = from_le(data(6), f64::from_le_bytes);
+        let novice = from_le(data(7), f64::from_le_bytes);
         let some = |d: &[f64]| (!d[0].is_nan()).then(|| [d[0], d[1]]);
         let mut samples = Vec::with_capacity(n);
         for i in 0..n {
@@ -549,6 +530,19 @@ impl Dataset {
         }
         Ok(Dataset { header, samples })
     }
+}
+
+/// Little-endian values of `N` bytes each (the inverse of [`le_bytes`]); the shape check
+/// before guarantees whole values.
+fn from_le<T, const N: usize>(bytes: &[u8], f: fn([u8; N]) -> T) -> Vec<T> {
+    bytes
+        .chunks_exact(N)
+        .map(|c| {
+            let mut a = [0u8; N];
+            a.copy_from_slice(c);
+            f(a)
+        })
+        .collect()
 }
 
 /// blake3 over every tensor's name, shape and bytes.
