@@ -70,6 +70,19 @@ impl RoundReport {
 }
 
 /// A top-1 share with three decimals, or "n/a" without validation samples.
+/// Appends a Markdown table (header, rule, one line per row) and a blank line to `s`.
+fn table(s: &mut String, header: &[&str], rows: impl Iterator<Item = Vec<String>>) {
+    let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
+    s.push_str(&line(
+        &header.iter().map(|h| h.to_string()).collect::<Vec<_>>(),
+    ));
+    s.push_str(&line(&vec!["---".to_string(); header.len()]));
+    for row in rows {
+        s.push_str(&line(&row));
+    }
+    s.push('\n');
+}
+
 fn fmt_top1(t: Option<f64>) -> String {
     t.map_or_else(|| "n/a".to_string(), |t| format!("{t:.3}"))
 }
@@ -358,25 +371,30 @@ pub fn write_card(c: &Card<'_>) -> anyhow::Result<()> {
     if c.rounds.is_empty() {
         let _ = writeln!(s, "None.\n");
     } else {
-        let _ = writeln!(
-            s,
-            "| round | episodes | new samples | expert take-over rate | novice coverage (mean) | validation total | validation top-1 |\n|---|---|---|---|---|---|---|"
+        table(
+            &mut s,
+            &[
+                "round",
+                "episodes",
+                "new samples",
+                "expert take-over rate",
+                "novice coverage (mean)",
+                "validation total",
+                "validation top-1",
+            ],
+            c.rounds.iter().map(|r| {
+                let (v, top) = r.validation.map_or((f64::NAN, None), |(l, t)| (l.total, t));
+                vec![
+                    r.round.to_string(),
+                    r.episodes.to_string(),
+                    r.samples.to_string(),
+                    format!("{:.1}%", 100.0 * r.take_over_rate),
+                    format!("{:.3}", r.novice_coverage_mean),
+                    format!("{v:.5}"),
+                    fmt_top1(top),
+                ]
+            }),
         );
-        for r in c.rounds {
-            let (v, top) = r.validation.map_or((f64::NAN, None), |(l, t)| (l.total, t));
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {:.1}% | {:.3} | {:.5} | {} |",
-                r.round,
-                r.episodes,
-                r.samples,
-                100.0 * r.take_over_rate,
-                r.novice_coverage_mean,
-                v,
-                fmt_top1(top)
-            );
-        }
-        s.push('\n');
     }
     let _ = writeln!(
         s,
@@ -385,40 +403,42 @@ pub fn write_card(c: &Card<'_>) -> anyhow::Result<()> {
             .file_name()
             .map_or(String::new(), |n| n.to_string_lossy().into_owned())
     );
-    let _ = writeln!(
-        s,
-        "| epoch | train total | val scores | val offsets | val recon | val top-1 | wall [s] |\n|---|---|---|---|---|---|---|"
+    table(
+        &mut s,
+        &[
+            "epoch",
+            "train total",
+            "val scores",
+            "val offsets",
+            "val recon",
+            "val top-1",
+            "wall [s]",
+        ],
+        c.history.iter().map(|h| {
+            vec![
+                h.epoch.to_string(),
+                format!("{:.5}", h.train.total),
+                format!("{:.5}", h.validation.scores),
+                format!("{:.5}", h.validation.offsets),
+                format!("{:.5}", h.validation.reconstruction),
+                fmt_top1(h.validation_top1),
+                format!("{:.0}", h.wall_s),
+            ]
+        }),
     );
-    for h in c.history {
-        let _ = writeln!(
-            s,
-            "| {} | {:.5} | {:.5} | {:.5} | {:.5} | {} | {:.0} |",
-            h.epoch,
-            h.train.total,
-            h.validation.scores,
-            h.validation.offsets,
-            h.validation.reconstruction,
-            fmt_top1(h.validation_top1),
-            h.wall_s
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\n## Wall time per stage (this invocation)\n\n| stage | wall [s] |\n|---|---|"
+    let _ = writeln!(s, "## Wall time per stage (this invocation)\n");
+    table(
+        &mut s,
+        &["stage", "wall [s]"],
+        c.stages.iter().map(|st| {
+            let read = if st.ran { "" } else { " (read back)" };
+            vec![format!("{}{read}", st.name), format!("{:.0}", st.wall_s)]
+        }),
     );
-    for st in c.stages {
-        let _ = writeln!(
-            s,
-            "| {}{} | {:.0} |",
-            st.name,
-            if st.ran { "" } else { " (read back)" },
-            st.wall_s
-        );
-    }
     let machine = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
     let _ = writeln!(
         s,
-        "\nMachine: {} ({}, {} threads, {}), card written {}. Reproduce with `tunnelbench train --config {}` (same commit and seed: same expert dataset hash).",
+        "Machine: {} ({}, {} threads, {}), card written {}. Reproduce with `tunnelbench train --config {}` (same commit and seed: same expert dataset hash).",
         machine.host,
         machine.cpu,
         machine.threads,

@@ -315,14 +315,19 @@ pub fn fly(
                     })();
                     if let Ok(d) = &outcome {
                         let e = &d.header.episodes[0];
-                        bar.set_message(format!(
+                        let msg = format!(
                             "{} seed {}: {} samples, {} coverage {:.3}",
                             d.header.worlds[0].name,
                             e.seed,
                             e.samples,
                             e.termination,
                             e.coverage_fraction
-                        ));
+                        );
+                        if bar.is_hidden() {
+                            // No terminal (a log file, CI): one line per episode instead.
+                            eprintln!("{source} episode done: {msg}");
+                        }
+                        bar.set_message(msg);
                     }
                     done.lock()
                         .unwrap_or_else(|e| e.into_inner())

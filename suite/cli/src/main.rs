@@ -38,6 +38,10 @@ enum Command {
         /// Output PNG.
         #[arg(short, long, default_value = "world.png")]
         out: PathBuf,
+        /// Draw the flown trajectory of a run over both views: its `episode.json` or its run
+        /// folder (repeat for several runs, e.g. `--trajectory lb-run --trajectory gb-run`).
+        #[arg(long)]
+        trajectory: Vec<PathBuf>,
     },
     /// Fly one episode and write `episode.json` (and optionally an MCAP log).
     Run(run::RunArgs),
@@ -111,7 +115,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Validate { files } => validate(&files),
-        Command::Render { file, out } => render::render(&file, &out),
+        Command::Render {
+            file,
+            out,
+            trajectory,
+        } => render::render(&file, &out, &trajectory),
         Command::Run(args) => run::run(&args),
         Command::Sweep(args) => sweep::sweep(&args),
         Command::Collect(args) => collect::collect(&args),

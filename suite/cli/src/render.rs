@@ -1,5 +1,5 @@
 //! `tunnelbench render`: a top view (floor height as colour) and a side view of a world's
-//! interior on the coverage grid, with the start pose and the robot box drawn on both.
+//! interior on the coverage grid, with the start pose, the robot box and flown trajectories.
 
 use std::path::Path;
 
@@ -21,9 +21,68 @@ pub fn register_font() {
     });
 }
 
-/// Renders `file` to the PNG `out`.
-pub fn render(file: &Path, out: &Path) -> anyhow::Result<()> {
+/// One flown run as drawn over the views.
+struct Track {
+    /// Legend entry: planner and seed.
+    label: String,
+    /// Robot positions at 1 Hz of flight time [m].
+    points_m: Vec<[f64; 3]>,
+    /// Line colour (by planner).
+    colour: RGBColor,
+}
+
+impl Track {
+    /// Reads a run's `episode.json` (or the file itself); refuses a run of another world.
+    fn read(run: &Path, scenario: &scenario::Scenario) -> anyhow::Result<Self> {
+        let file = if run.is_dir() {
+            run.join("episode.json")
+        } else {
+            run.to_path_buf()
+        };
+        let bytes = std::fs::read(&file)
+            .map_err(|e| crate::BadInput::at(format!("{}: cannot read", file.display()), e))?;
+        let r: sim::EpisodeResult = serde_json::from_slice(&bytes).map_err(|e| {
+            crate::BadInput::msg(format!(
+                "{}: line {}: not an episode.json: {e}",
+                file.display(),
+                e.line()
+            ))
+        })?;
+        if r.scenario.name != scenario.name {
+            return Err(crate::BadInput::msg(format!(
+                "{}: a run in world `{}`, not `{}`",
+                file.display(),
+                r.scenario.name,
+                scenario.name
+            ))
+            .into());
+        }
+        let colour = match r.planner.as_str() {
+            "lb" => RGBColor(230, 97, 1),
+            "gb" => RGBColor(40, 90, 200),
+            "gap" => RGBColor(0, 150, 70),
+            _ => RGBColor(90, 90, 90),
+        };
+        let collided = if r.collisions > 0 { ", collided" } else { "" };
+        Ok(Track {
+            label: format!("{} seed {}{collided}", r.planner, r.seed),
+            points_m: r
+                .trajectory
+                .iter()
+                .map(|(_, p)| p.position_m.to_array())
+                .collect(),
+            colour,
+        })
+    }
+}
+
+/// Renders `file` to the PNG `out`, with the trajectories of the runs in `runs` drawn over it.
+pub fn render(file: &Path, out: &Path, runs: &[std::path::PathBuf]) -> anyhow::Result<()> {
     let (scenario, world) = crate::load_world(file)?;
+    let tracks = runs
+        .iter()
+        .map(|r| Track::read(r, &scenario))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let coverage = Coverage::new(&world, 0.2);
     let top = coverage.interior_projection(2);
     let side = coverage.interior_projection(1);
@@ -33,7 +92,8 @@ pub fn render(file: &Path, out: &Path) -> anyhow::Result<()> {
         .file_name()
         .map_or("world.png".into(), |n| n.to_string_lossy().into_owned());
     let tmp = out.with_file_name(format!(".{name}.part.png"));
-    draw(&scenario, &top, &side, &tmp).with_context(|| format!("drawing {}", out.display()))?;
+    draw(&scenario, &top, &side, &tracks, &tmp)
+        .with_context(|| format!("drawing {}", out.display()))?;
     std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
     println!(
         "wrote {} ({}: interior {:.0} m³, {} triangles)",
@@ -49,6 +109,7 @@ fn draw(
     scenario: &scenario::Scenario,
     top: &Projection,
     side: &Projection,
+    tracks: &[Track],
     out: &Path,
 ) -> anyhow::Result<()> {
     let px_per_m = (1100.0 / (top.width as f32 * top.voxel_m)).min(12.0);
@@ -65,21 +126,23 @@ fn draw(
         at: (start.position_m[0], start.position_m[1]),
         heading: (cos, sin),
         half_extents: (0.7, 0.7),
+        axes: [0, 1],
     };
-    panel(&upper, top, &title, "x [m]", "y [m]", &top_marker)?;
+    panel(&upper, top, &title, "y [m]", &top_marker, tracks)?;
     // Seen from the side the box spans its yawed x extent and its height.
     let side_marker = Marker {
         at: (start.position_m[0], start.position_m[2]),
         heading: (cos, 0.0),
         half_extents: (0.7 * (cos.abs() + sin.abs()), 0.25),
+        axes: [0, 2],
     };
     panel(
         &lower,
         side,
         "side view (x-z, colour = nearest y)",
-        "x [m]",
         "z [m]",
         &side_marker,
+        tracks,
     )?;
     root.present()?;
     Ok(())
@@ -93,15 +156,17 @@ struct Marker {
     heading: (f64, f64),
     /// Half extents of the robot box on the view [m].
     half_extents: (f64, f64),
+    /// The world axes the view shows (x-y from the top, x-z from the side).
+    axes: [usize; 2],
 }
 
 fn panel(
     area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
     p: &Projection,
     title: &str,
-    x_label: &str,
     y_label: &str,
     marker: &Marker,
+    tracks: &[Track],
 ) -> anyhow::Result<()> {
     let x0 = f64::from(p.origin_m[0]);
     let y0 = f64::from(p.origin_m[1]);
@@ -116,7 +181,7 @@ fn panel(
     chart
         .configure_mesh()
         .disable_mesh()
-        .x_desc(x_label)
+        .x_desc("x [m]")
         .y_desc(y_label)
         .label_style(("sans-serif", 12))
         .draw()?;
@@ -163,5 +228,32 @@ fn panel(
         RED.stroke_width(3),
     )))?;
     chart.draw_series(std::iter::once(Circle::new(tip, 4, RED.filled())))?;
+    let axes = marker.axes;
+    for t in tracks {
+        let line = t.points_m.iter().map(|p| (p[axes[0]], p[axes[1]]));
+        let colour = t.colour;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                line.collect::<Vec<_>>(),
+                colour.stroke_width(2),
+            )))?
+            .label(t.label.as_str())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
+            });
+        if let Some(end) = t.points_m.last() {
+            let end = (end[axes[0]], end[axes[1]]);
+            chart.draw_series(std::iter::once(Cross::new(end, 5, colour.stroke_width(2))))?;
+        }
+    }
+    if !tracks.is_empty() {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()?;
+    }
     Ok(())
 }

@@ -31,7 +31,7 @@ pub struct PlannerFiles {
     /// their paper / gbplanner1 defaults).
     #[arg(long)]
     pub planner_config: Option<PathBuf>,
-    /// Policy network (ONNX) for `--planner lb`.
+    /// Policy network (ONNX) for `--planner lb` (default: the shipped `models/lbplanner.onnx`).
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Inference backend for `--planner lb`: `tract` (built in) or the path of a
@@ -297,8 +297,14 @@ impl PlannerSpec {
             PlannerKind::Gap => spec.gap = planner_config(config_file)?,
             PlannerKind::Gb => spec.gb = planner_config(config_file)?,
             PlannerKind::Lb => {
-                let path =
-                    model.ok_or_else(|| BadInput::msg("--planner lb needs --model FILE.onnx"))?;
+                let shipped;
+                let path = match model {
+                    Some(path) => path,
+                    None => {
+                        shipped = shipped_model()?;
+                        shipped.as_path()
+                    }
+                };
                 let config = planner_config(config_file)?;
                 let bytes = std::fs::read(path).map_err(|e| {
                     BadInput::at(format!("{}: cannot read the model", path.display()), e)
@@ -360,6 +366,29 @@ impl PlannerSpec {
             }
         })
     }
+}
+
+/// The shipped policy, relative to the repository root.
+pub const SHIPPED_MODEL: &str = "models/lbplanner.onnx";
+
+/// Where `--planner lb` without `--model` finds the shipped policy: `models/lbplanner.onnx`
+/// under the working directory (the README's commands run from the repository root), else in
+/// the repository this binary was built from.
+pub fn shipped_model() -> Result<PathBuf, BadInput> {
+    let here = PathBuf::from(SHIPPED_MODEL);
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(SHIPPED_MODEL);
+    [here, repo]
+        .into_iter()
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            BadInput::msg(format!(
+                "--planner lb without --model flies the shipped policy {SHIPPED_MODEL}, which is \
+             not here (nor in the repository this binary was built from); pass --model \
+             FILE.onnx or make it with `tunnelbench train --config models/lbplanner.train.yaml`"
+            ))
+        })
 }
 
 /// The inference backend a `--backend` flag names: `tract`, or an existing shared library

@@ -147,6 +147,24 @@ fn gap_in_the_t_world_explores_without_collision_and_logs() {
         );
     }
     assert!(topics["/lidar/points"] >= 100, "{topics:?}");
+
+    // The run's trajectory drawn over its world; a run of another world is refused.
+    let png = tmp.path().join("t.png");
+    let o = out.to_str().unwrap();
+    run_ok(&[
+        "render",
+        t.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+        "--trajectory",
+        o,
+    ]);
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    let square = repo().join("scenarios/eval/square-circuit.yaml");
+    fails_with_2(
+        &["render", square.to_str().unwrap(), "--trajectory", o],
+        &["episode.json", "a run in world `t-junction`"],
+    );
 }
 
 #[test]
@@ -422,6 +440,52 @@ fn model_init_info_and_an_lb_run_end_to_end() {
     assert_eq!(hashes[0], hashes[1], "same model and seed, same trajectory");
 }
 
+/// The shipped policy is the file its model card names (same blake3), passes the policy
+/// contract, and is what `run --planner lb` flies when no `--model` is given.
+#[test]
+fn the_shipped_model_matches_its_card_and_is_the_default() {
+    let model = repo().join("models/lbplanner.onnx");
+    let card = std::fs::read_to_string(repo().join("models/lbplanner.md")).unwrap();
+    let hash = blake3::hash(&std::fs::read(&model).unwrap()).to_hex();
+    assert!(
+        card.contains(&format!("`models/lbplanner.onnx`, blake3 `{hash}`")),
+        "models/lbplanner.md does not name the shipped model's hash {hash}"
+    );
+    let info = run_ok(&["model", "info", model.to_str().unwrap(), "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(info["contract"], "ok");
+
+    // Run from the repository root, as the README does: no --model, the shipped one flies.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("lb");
+    let run = bin()
+        .current_dir(repo())
+        .args([
+            "run",
+            "--scenario",
+            "scenarios/eval/t-junction.yaml",
+            "--planner",
+            "lb",
+        ])
+        .args([
+            "--budget-s",
+            "10",
+            "--compute-charge",
+            "none",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert_eq!(episode(&out)["model_hash"].as_str().unwrap(), hash.as_str());
+}
+
 #[test]
 fn bad_models_exit_with_2_and_say_what_is_wrong() {
     let tmp = tempfile::tempdir().unwrap();
@@ -434,10 +498,6 @@ fn bad_models_exit_with_2_and_say_what_is_wrong() {
     fails_with_2(
         &["run", "--scenario", t, "--planner", "lb", "--model", j],
         &["junk.onnx", "not a usable ONNX model"],
-    );
-    fails_with_2(
-        &["run", "--scenario", t, "--planner", "lb"],
-        &["--planner lb needs --model"],
     );
     let missing = tmp.path().join("missing.onnx");
     fails_with_2(

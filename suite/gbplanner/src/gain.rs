@@ -9,6 +9,7 @@
 use glam::Vec3;
 
 use crate::config::GbConfig;
+use voxmap::RayBounds;
 
 /// What one ray saw: voxmap's own tally.
 pub use voxmap::RayCounts as RayTally;
@@ -17,35 +18,17 @@ pub use voxmap::RayCounts as RayTally;
 pub trait RayCounter {
     /// Walks from `origin` along unit `dir` up to `max_m`, counting voxels inside `bounds`
     /// (world min, max); stops at the first occupied voxel.
-    fn count_ray(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        max_m: f32,
-        bounds: Option<(Vec3, Vec3)>,
-    ) -> RayTally;
+    fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally;
 }
 
 impl RayCounter for voxmap::DenseGrid {
-    fn count_ray(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        max_m: f32,
-        bounds: Option<(Vec3, Vec3)>,
-    ) -> RayTally {
+    fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally {
         self.ray_counts(origin, dir, max_m, bounds)
     }
 }
 
 impl RayCounter for voxmap::VoxelMap {
-    fn count_ray(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        max_m: f32,
-        bounds: Option<(Vec3, Vec3)>,
-    ) -> RayTally {
+    fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally {
         self.ray_counts(origin, dir, max_m, bounds)
     }
 }
@@ -164,7 +147,7 @@ mod tests {
     /// 0.2 m voxel per 0.2 m of ray.
     struct Fake;
     impl RayCounter for Fake {
-        fn count_ray(&self, _: Vec3, d: Vec3, max_m: f32, _: Option<(Vec3, Vec3)>) -> RayTally {
+        fn count_ray(&self, _: Vec3, d: Vec3, max_m: f32, _: RayBounds) -> RayTally {
             if d.x > 0.9999 {
                 RayTally {
                     unknown: 0,

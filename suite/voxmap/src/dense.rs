@@ -4,8 +4,8 @@
 use glam::{IVec3, Vec3};
 
 use crate::map::{
-    BLOCK_VOXELS, FREE, RayCounts, UNKNOWN, VoxelMap, VoxelState, split, sweep_points, voxel_of,
-    walk_ray,
+    BLOCK_VOXELS, FREE, RayBounds, RayCounts, UNKNOWN, VoxelMap, VoxelState, split, sweep_points,
+    voxel_of, walk_ray,
 };
 
 /// The states of the voxels `origin .. origin + dims` of a [`VoxelMap`], copied at
@@ -162,13 +162,7 @@ impl DenseGrid {
     }
 
     /// As [`VoxelMap::ray_counts`] (voxels outside the region read as unknown).
-    pub fn ray_counts(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        max_m: f32,
-        bounds: Option<(Vec3, Vec3)>,
-    ) -> RayCounts {
+    pub fn ray_counts(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayCounts {
         walk_ray(origin, dir, max_m, bounds, self.voxel_m, |v| self.code(v))
     }
 }

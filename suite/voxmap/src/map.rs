@@ -59,6 +59,9 @@ impl VoxelState {
     }
 }
 
+/// The region a gain ray may count: world `(min, max)` corners [m], or `None` for no bound.
+pub type RayBounds = Option<(Vec3, Vec3)>;
+
 /// What a gain ray saw (see [`VoxelMap::ray_counts`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct RayCounts {
@@ -152,7 +155,7 @@ pub(crate) fn walk_ray(
     origin: Vec3,
     dir: Vec3,
     max_m: f32,
-    bounds: Option<(Vec3, Vec3)>,
+    bounds: RayBounds,
     voxel_m: f32,
     mut code: impl FnMut(IVec3) -> u8,
 ) -> RayCounts {
@@ -544,13 +547,7 @@ impl VoxelMap {
     /// before the first occupied one, which ends the walk (`hit_occupied`). With `bounds`
     /// `(min, max)` [m], the first voxel outside the voxel range `voxel_of(min) ..=
     /// voxel_of(max)` ends the walk too (uncounted).
-    pub fn ray_counts(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        max_m: f32,
-        bounds: Option<(Vec3, Vec3)>,
-    ) -> RayCounts {
+    pub fn ray_counts(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayCounts {
         let mut cursor = Cursor::new(self);
         walk_ray(origin, dir, max_m, bounds, self.cfg.voxel_m, |v| {
             cursor.code(v)
