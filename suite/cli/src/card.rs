@@ -69,7 +69,6 @@ impl RoundReport {
     }
 }
 
-/// A top-1 share with three decimals, or "n/a" without validation samples.
 /// Appends a Markdown table (header, rule, one line per row) and a blank line to `s`.
 fn table(s: &mut String, header: &[&str], rows: impl Iterator<Item = Vec<String>>) {
     let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
@@ -83,6 +82,7 @@ fn table(s: &mut String, header: &[&str], rows: impl Iterator<Item = Vec<String>
     s.push('\n');
 }
 
+/// A top-1 share with three decimals, or "n/a" without validation samples.
 fn fmt_top1(t: Option<f64>) -> String {
     t.map_or_else(|| "n/a".to_string(), |t| format!("{t:.3}"))
 }

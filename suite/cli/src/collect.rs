@@ -313,15 +313,15 @@ pub fn fly(
                         }
                         Ok(d)
                     })();
-                    if let Ok(d) = &outcome {
-                        let e = &d.header.episodes[0];
+                    // A cached file holds one episode of one world; one that does not is
+                    // reported by the read below, never indexed blindly here.
+                    if let Ok(d) = &outcome
+                        && let (Some(e), Some(w)) =
+                            (d.header.episodes.first(), d.header.worlds.first())
+                    {
                         let msg = format!(
                             "{} seed {}: {} samples, {} coverage {:.3}",
-                            d.header.worlds[0].name,
-                            e.seed,
-                            e.samples,
-                            e.termination,
-                            e.coverage_fraction
+                            w.name, e.seed, e.samples, e.termination, e.coverage_fraction
                         );
                         if bar.is_hidden() {
                             // No terminal (a log file, CI): one line per episode instead.

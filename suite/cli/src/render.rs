@@ -42,11 +42,7 @@ impl Track {
         let bytes = std::fs::read(&file)
             .map_err(|e| crate::BadInput::at(format!("{}: cannot read", file.display()), e))?;
         let r: sim::EpisodeResult = serde_json::from_slice(&bytes).map_err(|e| {
-            crate::BadInput::msg(format!(
-                "{}: line {}: not an episode.json: {e}",
-                file.display(),
-                e.line()
-            ))
+            crate::BadInput::msg(format!("{}: not an episode.json: {e}", file.display()))
         })?;
         if r.scenario.name != scenario.name {
             return Err(crate::BadInput::msg(format!(
@@ -54,6 +50,27 @@ impl Track {
                 file.display(),
                 r.scenario.name,
                 scenario.name
+            ))
+            .into());
+        }
+        // Same name, edited file: the run would be drawn over geometry it never flew.
+        let here = std::fs::read(&scenario.path)
+            .map(|bytes| blake3::hash(&bytes).to_hex().to_string())
+            .map_err(|e| {
+                crate::BadInput::at(format!("{}: cannot read", scenario.path.display()), e)
+            })?;
+        let mesh_here = match &scenario.world {
+            scenario::WorldSpec::Mesh(m) => Some(m.file_hash.clone()),
+            scenario::WorldSpec::Tunnels(_) => None,
+        };
+        if r.scenario.file_hash != here || r.scenario.mesh_file_hash != mesh_here {
+            return Err(crate::BadInput::msg(format!(
+                "{}: flown in another version of world `{}` (its scenario file's blake3 was {}, \
+                 {} now has {here}; or its mesh file changed)",
+                file.display(),
+                scenario.name,
+                r.scenario.file_hash,
+                scenario.path.display()
             ))
             .into());
         }

@@ -382,6 +382,7 @@ pub fn shipped_model() -> Result<PathBuf, BadInput> {
     [here, repo]
         .into_iter()
         .find(|p| p.is_file())
+        .map(|p| p.canonicalize().unwrap_or(p))
         .ok_or_else(|| {
             BadInput::msg(format!(
                 "--planner lb without --model flies the shipped policy {SHIPPED_MODEL}, which is \

@@ -165,6 +165,14 @@ fn gap_in_the_t_world_explores_without_collision_and_logs() {
         &["render", square.to_str().unwrap(), "--trajectory", o],
         &["episode.json", "a run in world `t-junction`"],
     );
+    // An edited copy of the same world (same name, another file) is refused too.
+    let edited = tmp.path().join("t-junction.yaml");
+    let text = std::fs::read_to_string(&t).unwrap();
+    std::fs::write(&edited, format!("{text}\n# edited\n")).unwrap();
+    fails_with_2(
+        &["render", edited.to_str().unwrap(), "--trajectory", o],
+        &["episode.json", "another version of world `t-junction`"],
+    );
 }
 
 #[test]
@@ -475,6 +483,25 @@ fn the_shipped_model_matches_its_card_and_is_the_default() {
             "--quiet",
             "--out",
         ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert_eq!(episode(&out)["model_hash"].as_str().unwrap(), hash.as_str());
+
+    // From a folder without models/: the repository the binary was built from supplies it.
+    let elsewhere = tmp.path().join("elsewhere");
+    std::fs::create_dir(&elsewhere).unwrap();
+    let t = repo().join("scenarios/eval/t-junction.yaml");
+    let out = tmp.path().join("lb-elsewhere");
+    let run = bin()
+        .current_dir(&elsewhere)
+        .args(["run", "--scenario", t.to_str().unwrap(), "--planner", "lb"])
+        .args(["--budget-s", "1", "--quiet", "--out"])
         .arg(&out)
         .output()
         .unwrap();
