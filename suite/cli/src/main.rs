@@ -1,9 +1,10 @@
 //! The `tunnelbench` command line: validate scenarios, render them, run episodes and seed
-//! sweeps, make and inspect policy files.
+//! sweeps, make and inspect policy files, gate results against a baseline.
 //! Exit status: 0 success, 1 failure while running, 2 bad input (scenario, config, flags).
 
 mod card;
 mod collect;
+mod gate;
 mod model;
 mod render;
 mod run;
@@ -51,6 +52,9 @@ enum Command {
     Collect(collect::CollectArgs),
     /// Make the shipped policy from nothing: expert data, training, DAgger, export, model card.
     Train(train::TrainArgs),
+    /// Check result files against an accepted baseline (bands on deterministic metrics,
+    /// timings as ratios); `--update` rewrites the baseline.
+    Gate(gate::GateArgs),
     /// Policy network files: write a random one, describe one.
     #[command(subcommand)]
     Model(model::ModelCommand),
@@ -124,6 +128,7 @@ fn main() -> ExitCode {
         Command::Sweep(args) => sweep::sweep(&args),
         Command::Collect(args) => collect::collect(&args),
         Command::Train(args) => train::train(&args),
+        Command::Gate(args) => gate::gate(&args),
         Command::Model(cmd) => model::model(&cmd),
     };
     match result {

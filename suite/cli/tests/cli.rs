@@ -733,3 +733,61 @@ fn a_corrupt_or_truncated_dataset_is_refused_with_2() {
         &["expert.safetensors", "not a valid tunnelbench dataset"],
     );
 }
+
+#[test]
+fn gate_passes_its_own_baseline_and_fails_a_doctored_result() {
+    let tmp = tempfile::tempdir().unwrap();
+    let results = tmp.path().join("results");
+    let t = t_world();
+    run_ok(&[
+        "sweep",
+        t.to_str().unwrap(),
+        "--planner",
+        "gap",
+        "--seeds",
+        "1",
+        "--budget-s",
+        "20",
+        "--compute-charge",
+        "none",
+        "--out",
+        results.to_str().unwrap(),
+    ]);
+    let baseline = tmp.path().join("ci.yaml");
+    let (r, b) = (results.to_str().unwrap(), baseline.to_str().unwrap());
+    let o = run_ok(&["gate", r, "--baseline", b, "--update"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("written (1 runs)"));
+    let o = run_ok(&["gate", r, "--baseline", b]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("all 4 checks pass"));
+
+    let file = results.join("t-junction-seed1/episode.json");
+    let good = std::fs::read_to_string(&file).unwrap();
+    let doctor = |edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
+        edit(&mut v);
+        std::fs::write(&file, serde_json::to_vec(&v).unwrap()).unwrap();
+        let out = bin().args(["gate", r, "--baseline", b]).output().unwrap();
+        assert_eq!(out.status.code(), Some(1));
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let table = doctor(&|v| v["collisions"] = 1.into());
+    assert!(
+        table.contains("| collisions | 0 | 1 | 0 | FAIL |"),
+        "{table}"
+    );
+    let table = doctor(&|v| {
+        let e = v["exploration_rate_flight_m3_s"].as_f64().unwrap();
+        v["exploration_rate_flight_m3_s"] = (0.8 * e).into();
+    });
+    assert!(table.contains("e_r flight [m³/s]"), "{table}");
+    assert_eq!(table.matches("FAIL").count(), 1, "{table}");
+
+    // The same result twice, or a baseline that is not one, is bad input.
+    std::fs::write(&file, &good).unwrap();
+    fails_with_2(
+        &["gate", r, file.to_str().unwrap(), "--baseline", b],
+        &["both t-junction gap seed 1"],
+    );
+    std::fs::write(&baseline, "runs: 7\n").unwrap();
+    fails_with_2(&["gate", r, "--baseline", b], &["ci.yaml"]);
+}
