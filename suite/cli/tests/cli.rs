@@ -463,54 +463,47 @@ fn the_shipped_model_matches_its_card_and_is_the_default() {
     let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(info["contract"], "ok");
 
-    // Run from the repository root, as the README does: no --model, the shipped one flies.
+    // `run --planner lb` without --model from `cwd`: the model_hash its result records.
     let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("lb");
-    let run = bin()
-        .current_dir(repo())
-        .args([
-            "run",
-            "--scenario",
-            "scenarios/eval/t-junction.yaml",
-            "--planner",
-            "lb",
-        ])
-        .args([
-            "--budget-s",
-            "10",
-            "--compute-charge",
-            "none",
-            "--quiet",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    assert_eq!(episode(&out)["model_hash"].as_str().unwrap(), hash.as_str());
-
+    let flown_from = |cwd: &Path, scenario: &Path, out: &str| {
+        let out = tmp.path().join(out);
+        let run = bin()
+            .current_dir(cwd)
+            .args([
+                "run",
+                "--scenario",
+                scenario.to_str().unwrap(),
+                "--planner",
+                "lb",
+            ])
+            .args([
+                "--budget-s",
+                "10",
+                "--compute-charge",
+                "none",
+                "--quiet",
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        episode(&out)["model_hash"].as_str().unwrap().to_string()
+    };
+    // From the repository root, as the README does: the shipped one flies.
+    let relative = Path::new("scenarios/eval/t-junction.yaml");
+    assert_eq!(flown_from(&repo(), relative, "lb"), hash.as_str());
     // From a folder without models/: the repository the binary was built from supplies it.
     let elsewhere = tmp.path().join("elsewhere");
     std::fs::create_dir(&elsewhere).unwrap();
-    let t = repo().join("scenarios/eval/t-junction.yaml");
-    let out = tmp.path().join("lb-elsewhere");
-    let run = bin()
-        .current_dir(&elsewhere)
-        .args(["run", "--scenario", t.to_str().unwrap(), "--planner", "lb"])
-        .args(["--budget-s", "1", "--quiet", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    assert_eq!(
+        flown_from(&elsewhere, &t_world(), "lb-elsewhere"),
+        hash.as_str()
     );
-    assert_eq!(episode(&out)["model_hash"].as_str().unwrap(), hash.as_str());
 }
 
 #[test]
