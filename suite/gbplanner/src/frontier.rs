@@ -147,6 +147,20 @@ pub struct FrontierSearchStats {
     pub nodes: usize,
 }
 
+impl FrontierSearchStats {
+    /// The counts by name, for the iteration's `Plan::stats`.
+    pub fn stats(&self) -> [(&'static str, f64); 5] {
+        let n = |c: usize| c as f64;
+        [
+            ("map_frontier_voxels", n(self.frontier_voxels)),
+            ("map_frontier_live_voxels", n(self.live_voxels)),
+            ("map_frontier_clusters", n(self.clusters)),
+            ("map_frontier_reachable", n(self.reachable_clusters)),
+            ("map_frontier_nodes", n(self.nodes)),
+        ]
+    }
+}
+
 /// Live frontier clusters of at least `min` voxels, each a sorted voxel list, in order of
 /// their smallest voxel.
 pub fn live_clusters(

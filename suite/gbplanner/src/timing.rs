@@ -87,14 +87,7 @@ impl IterationTiming {
                 .flatten(),
         )
         .chain(self.map_frontier.iter().flat_map(|f| {
-            [
-                ("map_frontier_s", self.map_frontier_s),
-                ("map_frontier_voxels", f.frontier_voxels as f64),
-                ("map_frontier_live_voxels", f.live_voxels as f64),
-                ("map_frontier_clusters", f.clusters as f64),
-                ("map_frontier_reachable", f.reachable_clusters as f64),
-                ("map_frontier_nodes", f.nodes as f64),
-            ]
+            std::iter::once(("map_frontier_s", self.map_frontier_s)).chain(f.stats())
         }))
         .map(|(k, v)| (k.to_string(), v))
         .collect()

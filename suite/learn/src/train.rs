@@ -107,25 +107,39 @@ pub struct Prepared {
 
 /// The episodes held out for validation: whole episodes, drawn in a seeded order until they
 /// hold at least `fraction` of the samples (at least one episode, never all of them).
+///
+/// Each source (`expert`, `dagger-1`, ...) is split on its own, in an order that depends only
+/// on that source's episodes: aggregating a DAgger round's data never moves an episode the
+/// earlier rounds trained on into validation, nor a validation episode into training.
 pub fn validation_episodes(dataset: &Dataset, fraction: f64, seed: u64) -> Vec<u32> {
-    let episodes = dataset.header.episodes.len();
-    let mut count = vec![0usize; episodes];
+    let episodes = &dataset.header.episodes;
+    let mut count = vec![0usize; episodes.len()];
     for s in &dataset.samples {
         count[s.episode as usize] += 1;
     }
-    let mut order: Vec<u32> = (0..episodes as u32)
-        .filter(|e| count[*e as usize] > 0)
-        .collect();
-    order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5A17));
-    let total = dataset.samples.len() as f64;
+    let mut sources: Vec<&str> = episodes.iter().map(|e| e.source.as_str()).collect();
+    sources.sort_unstable();
+    sources.dedup();
     let mut held = Vec::new();
-    let mut n = 0usize;
-    for e in order.iter().take(order.len().saturating_sub(1)) {
-        if n as f64 >= fraction * total {
-            break;
+    for source in sources {
+        let mut order: Vec<u32> = (0..episodes.len() as u32)
+            .filter(|e| episodes[*e as usize].source == source && count[*e as usize] > 0)
+            .collect();
+        let salt = u64::from_le_bytes(
+            blake3::hash(source.as_bytes()).as_bytes()[..8]
+                .try_into()
+                .unwrap_or([0; 8]),
+        );
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5A17 ^ salt));
+        let total: usize = order.iter().map(|e| count[*e as usize]).sum();
+        let mut n = 0usize;
+        for e in order.iter().take(order.len().saturating_sub(1)) {
+            if n as f64 >= fraction * total as f64 {
+                break;
+            }
+            held.push(*e);
+            n += count[*e as usize];
         }
-        held.push(*e);
-        n += count[*e as usize];
     }
     held.sort_unstable();
     held
@@ -596,6 +610,27 @@ mod tests {
         // The split is a function of the seed.
         let again = Prepared::new(&d, &d.header.labels, &cfg).unwrap();
         assert_eq!(again.validation_episodes, p.validation_episodes);
+    }
+
+    #[test]
+    fn aggregating_a_dagger_round_keeps_every_episode_on_its_side_of_the_split() {
+        let expert = synthetic(20, 7);
+        let cfg = TrainConfig::default();
+        let before = validation_episodes(&expert, cfg.validation_fraction, cfg.seed);
+        let mut round = synthetic(20, 7);
+        for e in &mut round.header.episodes {
+            e.source = "dagger-1".into();
+        }
+        let mut all = expert.clone();
+        all.extend(round);
+        let after = validation_episodes(&all, cfg.validation_fraction, cfg.seed);
+        let n = expert.header.episodes.len() as u32;
+        // The expert episodes held out (and trained on) are the same before and after.
+        let kept: Vec<u32> = after.iter().copied().filter(|e| *e < n).collect();
+        assert_eq!(kept, before);
+        // The round is split on its own: some of it validates, most of it trains.
+        let round_held = after.len() - kept.len();
+        assert!((1..20).contains(&round_held), "{after:?}");
     }
 
     #[test]
