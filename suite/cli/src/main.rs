@@ -7,6 +7,8 @@ mod collect;
 mod gate;
 mod model;
 mod render;
+mod report;
+mod reproduce;
 mod run;
 mod sweep;
 mod train;
@@ -52,6 +54,14 @@ enum Command {
     Collect(collect::CollectArgs),
     /// Make the shipped policy from nothing: expert data, training, DAgger, export, model card.
     Train(train::TrainArgs),
+    /// Reproduce Table I: the evaluation worlds x planners x seeds, in parallel, resumable
+    /// and shardable, then the report.
+    Reproduce(reproduce::ReproduceArgs),
+    /// Join the shard folders of one reproduction (and write its report).
+    Merge(reproduce::MergeArgs),
+    /// Write REPRODUCTION.md (Table I beside the paper's, Fig. 4, 5, 8, cost growth) from a
+    /// reproduction folder's result files.
+    Report(report::ReportArgs),
     /// Check result files against an accepted baseline (bands on deterministic metrics,
     /// timings as ratios); `--update` rewrites the baseline.
     Gate(gate::GateArgs),
@@ -129,6 +139,9 @@ fn main() -> ExitCode {
         Command::Collect(args) => collect::collect(&args),
         Command::Train(args) => train::train(&args),
         Command::Gate(args) => gate::gate(&args),
+        Command::Reproduce(args) => reproduce::reproduce(&args),
+        Command::Merge(args) => reproduce::merge(&args),
+        Command::Report(args) => report::run(&args),
         Command::Model(cmd) => model::model(&cmd),
     };
     match result {

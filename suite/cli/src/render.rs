@@ -44,6 +44,19 @@ impl Track {
         let r: sim::EpisodeResult = serde_json::from_slice(&bytes).map_err(|e| {
             crate::BadInput::msg(format!("{}: not an episode.json: {e}", file.display()))
         })?;
+        check_world(&r, &file, scenario)?;
+        Ok(Track::of(&r))
+    }
+}
+
+/// Refuses to draw a run over a world it was not flown in: another scenario, or another
+/// version of the same one (scenario or mesh file changed since).
+fn check_world(
+    r: &sim::EpisodeResult,
+    file: &Path,
+    scenario: &scenario::Scenario,
+) -> anyhow::Result<()> {
+    {
         if r.scenario.name != scenario.name {
             return Err(crate::BadInput::msg(format!(
                 "{}: a run in world `{}`, not `{}`",
@@ -74,22 +87,23 @@ impl Track {
             ))
             .into());
         }
-        let colour = match r.planner.as_str() {
-            "lb" => RGBColor(230, 97, 1),
-            "gb" => RGBColor(40, 90, 200),
-            "gap" => RGBColor(0, 150, 70),
-            _ => RGBColor(90, 90, 90),
-        };
+        Ok(())
+    }
+}
+
+impl Track {
+    /// A result as drawn.
+    fn of(r: &sim::EpisodeResult) -> Self {
         let collided = if r.collisions > 0 { ", collided" } else { "" };
-        Ok(Track {
+        Track {
             label: format!("{} seed {}{collided}", r.planner, r.seed),
             points_m: r
                 .trajectory
                 .iter()
                 .map(|(_, p)| p.position_m.to_array())
                 .collect(),
-            colour,
-        })
+            colour: crate::report::colour(&r.planner),
+        }
     }
 }
 
@@ -100,41 +114,106 @@ pub fn render(file: &Path, out: &Path, runs: &[std::path::PathBuf]) -> anyhow::R
         .iter()
         .map(|r| Track::read(r, &scenario))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let coverage = Coverage::new(&world, 0.2);
-    let top = coverage.interior_projection(2);
-    let side = coverage.interior_projection(1);
+    let views = Views::of(&world);
     register_font();
     // The image encoder picks the format from the extension, so the temporary file ends in .png.
     let name = out
         .file_name()
         .map_or("world.png".into(), |n| n.to_string_lossy().into_owned());
     let tmp = out.with_file_name(format!(".{name}.part.png"));
-    draw(&scenario, &top, &side, &tracks, &tmp)
-        .with_context(|| format!("drawing {}", out.display()))?;
+    {
+        let root = BitMapBackend::new(&tmp, views.size()).into_drawing_area();
+        draw(&root, &scenario, &views, &tracks)
+            .with_context(|| format!("drawing {}", out.display()))?;
+    }
     std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
     println!(
         "wrote {} ({}: interior {:.0} m³, {} triangles)",
         out.display(),
         scenario.name,
-        coverage.interior_volume_m3(),
+        views.interior_m3,
         world.triangle_count()
     );
     Ok(())
 }
 
-fn draw(
-    scenario: &scenario::Scenario,
-    top: &Projection,
-    side: &Projection,
-    tracks: &[Track],
+/// Draws the runs `results` over the world of scenario `file` as `out/stem.png` and
+/// `out/stem.svg` (the report's Fig. 5); refuses runs of another world or world version.
+pub fn render_results(
+    file: &Path,
+    results: &[&sim::EpisodeResult],
     out: &Path,
-) -> anyhow::Result<()> {
-    let px_per_m = (1100.0 / (top.width as f32 * top.voxel_m)).min(12.0);
-    let w = (top.width as f32 * top.voxel_m * px_per_m) as u32 + 120;
-    let top_h = (top.height as f32 * top.voxel_m * px_per_m) as u32 + 110;
-    let side_h = (side.height as f32 * side.voxel_m * px_per_m).max(60.0) as u32 + 110;
-    let root = BitMapBackend::new(out, (w.max(500), top_h + side_h)).into_drawing_area();
+    stem: &str,
+) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    let (scenario, world) = crate::load_world(file)?;
+    for r in results {
+        check_world(r, file, &scenario)?;
+    }
+    let tracks: Vec<Track> = results.iter().map(|r| Track::of(r)).collect();
+    let views = Views::of(&world);
+    register_font();
+    let png = out.join(format!("{stem}.png"));
+    let tmp = out.join(format!(".{stem}.part.png"));
+    {
+        let root = BitMapBackend::new(&tmp, views.size()).into_drawing_area();
+        draw(&root, &scenario, &views, &tracks)
+            .with_context(|| format!("drawing {}", png.display()))?;
+    }
+    std::fs::rename(&tmp, &png).with_context(|| format!("writing {}", png.display()))?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, views.size()).into_drawing_area();
+        draw(&root, &scenario, &views, &tracks)?;
+    }
+    let svg_file = out.join(format!("{stem}.svg"));
+    crate::run::write_atomic(&svg_file, svg.as_bytes())?;
+    Ok(vec![png, svg_file])
+}
+
+/// The two projections of a world's interior.
+struct Views {
+    top: Projection,
+    side: Projection,
+    interior_m3: f64,
+}
+
+impl Views {
+    fn of(world: &world::World) -> Self {
+        let coverage = Coverage::new(world, 0.2);
+        Views {
+            top: coverage.interior_projection(2),
+            side: coverage.interior_projection(1),
+            interior_m3: coverage.interior_volume_m3(),
+        }
+    }
+
+    /// Pixels: both views stacked, at most 12 px per metre and about 1100 px wide.
+    fn size(&self) -> (u32, u32) {
+        let (w, top_h, side_h) = self.layout();
+        (w.max(500), top_h + side_h)
+    }
+
+    fn layout(&self) -> (u32, u32, u32) {
+        let (top, side) = (&self.top, &self.side);
+        let px_per_m = (1100.0 / (top.width as f32 * top.voxel_m)).min(12.0);
+        let w = (top.width as f32 * top.voxel_m * px_per_m) as u32 + 120;
+        let top_h = (top.height as f32 * top.voxel_m * px_per_m) as u32 + 110;
+        let side_h = (side.height as f32 * side.voxel_m * px_per_m).max(60.0) as u32 + 110;
+        (w, top_h, side_h)
+    }
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    scenario: &scenario::Scenario,
+    views: &Views,
+    tracks: &[Track],
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
     root.fill(&WHITE)?;
+    let (_, top_h, _) = views.layout();
     let (upper, lower) = root.split_vertically(top_h);
     let start = scenario.start;
     let (sin, cos) = start.yaw_rad.sin_cos();
@@ -145,7 +224,7 @@ fn draw(
         half_extents: (0.7, 0.7),
         axes: [0, 1],
     };
-    panel(&upper, top, &title, "y [m]", &top_marker, tracks)?;
+    panel(&upper, &views.top, &title, "y [m]", &top_marker, tracks)?;
     // Seen from the side the box spans its yawed x extent and its height.
     let side_marker = Marker {
         at: (start.position_m[0], start.position_m[2]),
@@ -155,7 +234,7 @@ fn draw(
     };
     panel(
         &lower,
-        side,
+        &views.side,
         "side view (x-z, colour = nearest y)",
         "z [m]",
         &side_marker,
@@ -177,14 +256,17 @@ struct Marker {
     axes: [usize; 2],
 }
 
-fn panel(
-    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+fn panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
     p: &Projection,
     title: &str,
     y_label: &str,
     marker: &Marker,
     tracks: &[Track],
-) -> anyhow::Result<()> {
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
     let x0 = f64::from(p.origin_m[0]);
     let y0 = f64::from(p.origin_m[1]);
     let v = f64::from(p.voxel_m);

@@ -322,6 +322,13 @@ impl PlannerSpec {
         Ok(spec)
     }
 
+    /// The policy file `lb` flies (empty for the other planners).
+    pub fn model_file(&self) -> &Path {
+        self.lb
+            .as_ref()
+            .map_or(Path::new(""), |lb| lb.path.as_path())
+    }
+
     /// The planner's name as results record it.
     pub fn name(&self) -> &'static str {
         match self.kind {

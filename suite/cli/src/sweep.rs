@@ -134,7 +134,7 @@ impl Row {
     }
 }
 
-fn termination_name(t: &Termination) -> String {
+pub(crate) fn termination_name(t: &Termination) -> String {
     serde_json::to_value(t)
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
@@ -336,7 +336,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
 /// The result already in `dir`, if it was written whole by an episode with the same scenario
 /// file (and mesh file), planner, planner configuration, seed and episode configuration (then the sweep keeps
 /// it instead of flying the run again).
-fn finished(
+pub(crate) fn finished(
     dir: &Path,
     setup: &EpisodeSetup<'_>,
     config: &EpisodeConfig,

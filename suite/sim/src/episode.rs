@@ -69,6 +69,10 @@ pub struct EpisodeConfig {
     /// Arc length at which an iteration's path direction is taken for the records [m] (2.0:
     /// the policy's path length and the labels' delta_max).
     pub direction_arc_m: f64,
+    /// Coverage is also counted apart within this range of the sensor [m] (50: the expert's
+    /// integration range, as gbplanner1's mine configs set it), for `e_r` comparable with
+    /// a map that integrates rays only that far. Planners never see it.
+    pub near_range_m: f64,
 }
 
 impl Default for EpisodeConfig {
@@ -90,6 +94,7 @@ impl Default for EpisodeConfig {
             parallel_sensing: true,
             replan_after_m: None,
             direction_arc_m: 2.0,
+            near_range_m: 50.0,
         }
     }
 }
@@ -243,6 +248,9 @@ pub(crate) fn validate(c: &EpisodeConfig) -> Result<(), EpisodeError> {
     }
     if !(c.direction_arc_m > 0.0 && c.direction_arc_m.is_finite()) {
         return bad("direction_arc_m", "must be finite and > 0");
+    }
+    if !(c.near_range_m > 0.0 && c.near_range_m.is_finite()) {
+        return bad("near_range_m", "must be finite and > 0");
     }
     Ok(())
 }

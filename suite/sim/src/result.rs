@@ -144,6 +144,10 @@ pub struct VolumeSample {
     pub flight_time_s: f64,
     /// Explored volume [m³].
     pub explored_volume_m3: f64,
+    /// Explored volume within `EpisodeConfig::near_range_m` of the sensor [m³] (absent in
+    /// results of builds before it was counted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub explored_volume_near_m3: Option<f64>,
 }
 
 /// Where and with what a result was produced.
@@ -252,6 +256,10 @@ pub struct EpisodeResult {
     pub exploration_rate_m3_s: f64,
     /// The same with flight time only (deterministic) [m³/s].
     pub exploration_rate_flight_m3_s: f64,
+    /// e_r with coverage counted within `EpisodeConfig::near_range_m` of the sensor only
+    /// (mission time, same 99% rule) [m³/s]; absent in results of earlier builds.
+    #[serde(default)]
+    pub exploration_rate_near_m3_s: Option<f64>,
     /// Number of `plan()` calls that returned a path.
     pub paths_planned: usize,
     /// Statistics of `plan()` wall time [s].
@@ -327,6 +335,7 @@ mod tests {
             mission_time_s: t,
             flight_time_s: t / 2.0,
             explored_volume_m3: v,
+            explored_volume_near_m3: None,
         };
         let series = vec![
             sample(0.0, 0.0),

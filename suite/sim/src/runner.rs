@@ -151,7 +151,8 @@ impl<'a> Episode<'a> {
         let dt = config.physics_step_s;
         let steps_per_scan = (lidar.period_s() / dt).round().max(1.0) as u64;
         let sensors = Sensors {
-            coverage: Coverage::new(world, config.coverage_voxel_m as f32),
+            coverage: Coverage::new(world, config.coverage_voxel_m as f32)
+                .with_near_range(config.near_range_m as f32),
             lidar,
             scans: VecDeque::new(),
             scan_index: 0,
@@ -494,8 +495,17 @@ impl<'a> Episode<'a> {
             mission_time_s: self.mission_s,
             flight_time_s: self.flight_s,
             explored_volume_m3: self.sensors.coverage.explored_volume_m3(),
+            explored_volume_near_m3: Some(self.sensors.coverage.explored_near_volume_m3()),
         });
         let (rate, rate_flight) = exploration_rates(&volume_series);
+        let near_series: Vec<VolumeSample> = volume_series
+            .iter()
+            .map(|v| VolumeSample {
+                explored_volume_m3: v.explored_volume_near_m3.unwrap_or(0.0),
+                ..*v
+            })
+            .collect();
+        let rate_near = exploration_rates(&near_series).0;
         let wall_s = self.wall_start.elapsed().as_secs_f64();
         let mut scenario = self.scenario;
         scenario.interior_volume_m3 = self.sensors.coverage.interior_volume_m3();
@@ -522,6 +532,7 @@ impl<'a> Episode<'a> {
             coverage_fraction: self.sensors.coverage.coverage_fraction(),
             exploration_rate_m3_s: rate,
             exploration_rate_flight_m3_s: rate_flight,
+            exploration_rate_near_m3_s: Some(rate_near),
             paths_planned: self.paths_planned,
             compute_time_s: TimeStats::of(&self.compute),
             mapping_time_s: TimeStats::of(&self.sensors.mapping_s),

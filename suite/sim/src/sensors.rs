@@ -60,6 +60,7 @@ impl Sensors {
             mission_time_s: mission_s,
             flight_time_s: flight_s,
             explored_volume_m3: self.coverage.explored_volume_m3(),
+            explored_volume_near_m3: Some(self.coverage.explored_near_volume_m3()),
         });
         Ok(new > 0)
     }

@@ -61,6 +61,11 @@ pub struct Coverage {
     observed_count: u64,
     observed_interior_count: u64,
     interior_count: u64,
+    /// Voxels observed by a ray within `near_range_m` of its origin (voxel centre).
+    near: BitGrid,
+    near_count: u64,
+    /// Squared near range [m²] (infinite: every observed voxel is near).
+    near_m2: f32,
 }
 
 impl Coverage {
@@ -83,6 +88,9 @@ impl Coverage {
             observed_count: 0,
             observed_interior_count: 0,
             interior_count: 0,
+            near: BitGrid::new(len),
+            near_count: 0,
+            near_m2: f32::INFINITY,
         };
         grid.mark_interior(world);
         grid
@@ -143,13 +151,21 @@ impl Coverage {
         v.cmpge(IVec3::ZERO).all() && v.as_uvec3().cmplt(self.dims).all()
     }
 
+    /// Also counts, apart, the voxels a ray observes within `range_m` of its origin (their
+    /// centres): explored volume as a sensor integrated only to that range would see it.
+    pub fn with_near_range(mut self, range_m: f32) -> Self {
+        self.near_m2 = range_m * range_m;
+        self
+    }
+
     /// Forgets every observation (the interior stays).
     pub fn clear_observed(&mut self) {
-        for w in &mut self.observed.words {
+        for w in self.observed.words.iter_mut().chain(&mut self.near.words) {
             *w.get_mut() = 0;
         }
         self.observed_count = 0;
         self.observed_interior_count = 0;
+        self.near_count = 0;
     }
 
     /// Volume of one voxel [m³].
@@ -160,6 +176,11 @@ impl Coverage {
     /// Explored volume: voxels any ray passed through or hit [m³].
     pub fn explored_volume_m3(&self) -> f64 {
         self.observed_count as f64 * self.voxel_volume_m3()
+    }
+
+    /// Explored volume within the near range (see [`Coverage::with_near_range`]) [m³].
+    pub fn explored_near_volume_m3(&self) -> f64 {
+        self.near_count as f64 * self.voxel_volume_m3()
     }
 
     /// The world's interior volume on this grid [m³].
@@ -229,25 +250,26 @@ impl Coverage {
     pub fn integrate(&mut self, origin: Vec3, ends: &[Vec3], parallel: bool) -> u64 {
         let this = &*self;
         let walk = |e: &Vec3| this.walk(origin, *e);
-        let (new, new_interior) = if parallel {
+        let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
+        let [new, new_interior, new_near] = if parallel {
             ends.par_iter()
                 .with_min_len(512)
                 .map(walk)
-                .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+                .reduce(|| [0; 3], add)
         } else {
-            ends.iter()
-                .map(walk)
-                .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+            ends.iter().map(walk).fold([0; 3], add)
         };
         self.observed_count += new;
         self.observed_interior_count += new_interior;
+        self.near_count += new_near;
         new
     }
 
     /// Marks the grid voxels of the segment `a → b` observed, walked by [`voxel::Dda`] (the
-    /// expert map's walk); returns (newly observed, of them interior).
-    fn walk(&self, a: Vec3, b: Vec3) -> (u64, u64) {
-        let (mut new, mut new_interior) = (0u64, 0u64);
+    /// expert map's walk); returns newly observed, of them interior, and newly observed
+    /// within the near range.
+    fn walk(&self, a: Vec3, b: Vec3) -> [u64; 3] {
+        let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
         let mut entered = false;
         for v in Dda::new(a, b, self.voxel_m) {
             let g = v - self.origin_voxel;
@@ -264,8 +286,17 @@ impl Coverage {
                 new += 1;
                 new_interior += u64::from(self.interior.get(i));
             }
+            if self.near_m2.is_finite() {
+                let centre = (v.as_vec3() + 0.5) * self.voxel_m;
+                if centre.distance_squared(a) <= self.near_m2 {
+                    new_near += u64::from(self.near.set(i));
+                }
+            } else {
+                // Without a near range every observed voxel is near: count it once.
+                new_near = new;
+            }
         }
-        (new, new_interior)
+        [new, new_interior, new_near]
     }
 }
 

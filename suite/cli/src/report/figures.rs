@@ -1,0 +1,503 @@
+//! The report's figures, each written as PNG and SVG: Fig. 4 (LB vs shadow GB direction),
+//! Fig. 5 (trajectories over each world), Fig. 8 (explored volume over time), cost growth.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use sim::EpisodeResult;
+
+use super::{PaperTable, Runs};
+use crate::run::write_atomic;
+
+/// What was drawn, for the text.
+#[derive(Debug, Default)]
+pub struct Drawn {
+    /// Files written (PNG and SVG).
+    pub files: Vec<PathBuf>,
+    /// Fig. 4 over every world: mean angle [deg] and count.
+    pub fig4_mean_deg: Option<f64>,
+    /// Fig. 4 per world: (world, mean [deg], iterations).
+    pub fig4: Vec<(String, f64, usize)>,
+    /// Fig. 5 per world: the PNG's file name, or why it is missing.
+    pub fig5: Vec<(String, Result<String, String>)>,
+    /// Cost growth fits: (world, planner, slope [ms per 1000 m³], intercept [ms], points).
+    pub slopes: Vec<(String, String, f64, f64, usize)>,
+    /// Fig. 8 was drawn.
+    pub fig8: bool,
+}
+
+impl Drawn {
+    /// The figure sections of `REPRODUCTION.md`.
+    pub fn markdown(&self, s: &mut String, paper: &PaperTable) {
+        let _ = writeln!(s, "\n## Fig. 4: direction of LB against the shadow GB\n");
+        if self.fig4.is_empty() {
+            let _ = writeln!(s, "No LB run with a GB shadow in these results.");
+        } else {
+            let theirs = paper
+                .other_figures
+                .get("lb_gb_mean_abs_direction_difference_deg")
+                .map_or(String::new(), |t| {
+                    format!(" (the paper: {t:.0}° on T and square)")
+                });
+            let _ = writeln!(
+                s,
+                "![Fig. 4](fig4-direction-angle.png)\n\nAngle between the body-frame \
+                 directions of LB's path and of the path the shadow GB proposed at the same \
+                 iteration, 2 m along each{theirs}:\n"
+            );
+            let _ = writeln!(
+                s,
+                "| world | iterations | mean angle [deg] |\n|---|---|---|"
+            );
+            for (w, mean, n) in &self.fig4 {
+                let _ = writeln!(s, "| {w} | {n} | {mean:.1} |");
+            }
+        }
+        let _ = writeln!(s, "\n## Fig. 5: trajectories over each world\n");
+        for (w, f) in &self.fig5 {
+            match f {
+                Ok(file) => {
+                    let _ = writeln!(s, "![{w}]({file})\n");
+                }
+                Err(why) => {
+                    let _ = writeln!(s, "- {w}: not drawn: {why}");
+                }
+            }
+        }
+        let _ = writeln!(s, "\n## Fig. 8: explored volume over mission time\n");
+        if self.fig8 {
+            let _ = writeln!(
+                s,
+                "![Fig. 8](fig8-explored-volume.png)\n\nOne line per run (ground-truth \
+                 coverage, mission time with the compute charge)."
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\n## Cost growth: iteration time against explored volume\n"
+        );
+        let _ = writeln!(
+            s,
+            "![cost growth](cost-growth.png)\n\nThe paper says in words that GB's cost grows \
+             with the map while LB's stays flat. Least-squares line t_c = a + b V per world \
+             and planner, V the explored volume at the iteration:\n"
+        );
+        let _ = writeln!(
+            s,
+            "| world | planner | iterations | a [ms] | b [ms per 1000 m³] |\n|---|---|---|---|---|"
+        );
+        for (w, p, b, a, n) in &self.slopes {
+            let _ = writeln!(s, "| {w} | {p} | {n} | {a:.2} | {b:.3} |");
+        }
+    }
+}
+
+/// A planner's colour in every figure.
+pub fn colour(planner: &str) -> RGBColor {
+    match planner {
+        "lb" => RGBColor(230, 97, 1),
+        "gb" => RGBColor(40, 90, 200),
+        "gap" => RGBColor(0, 150, 70),
+        _ => RGBColor(90, 90, 90),
+    }
+}
+
+/// A figure drawable on any plotters backend.
+trait Figure {
+    fn size(&self) -> (u32, u32);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Writes `fig` as `stem.png` and `stem.svg` in `out` (each atomically).
+fn save(fig: &impl Figure, out: &Path, stem: &str, drawn: &mut Drawn) -> anyhow::Result<()> {
+    crate::render::register_font();
+    let png = out.join(format!("{stem}.png"));
+    let tmp = out.join(format!(".{stem}.part.png"));
+    {
+        let root = BitMapBackend::new(&tmp, fig.size()).into_drawing_area();
+        root.fill(&WHITE)?;
+        fig.draw(&root)
+            .with_context(|| format!("drawing {}", png.display()))?;
+        root.present()?;
+    }
+    std::fs::rename(&tmp, &png).with_context(|| format!("writing {}", png.display()))?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, fig.size()).into_drawing_area();
+        root.fill(&WHITE)?;
+        fig.draw(&root)?;
+        root.present()?;
+    }
+    let svg_file = out.join(format!("{stem}.svg"));
+    write_atomic(&svg_file, svg.as_bytes())?;
+    drawn.files.push(png);
+    drawn.files.push(svg_file);
+    Ok(())
+}
+
+/// Draws every figure the results support into `out`.
+pub fn draw_all(runs: &Runs, dir: &Path, out: &Path) -> anyhow::Result<Drawn> {
+    let mut drawn = Drawn::default();
+    let worlds: Vec<&str> = runs
+        .manifest
+        .worlds
+        .iter()
+        .map(|w| w.name.as_str())
+        .collect();
+    // Fig. 4.
+    let mut panels = Vec::new();
+    let mut all = Vec::new();
+    for w in &worlds {
+        let angles: Vec<f64> = runs.of(w, "lb").flat_map(direction_angles_deg).collect();
+        if !angles.is_empty() {
+            let mean = angles.iter().sum::<f64>() / angles.len() as f64;
+            drawn.fig4.push((w.to_string(), mean, angles.len()));
+            all.extend_from_slice(&angles);
+            panels.push((w.to_string(), angles));
+        }
+    }
+    if !panels.is_empty() {
+        drawn.fig4_mean_deg = Some(all.iter().sum::<f64>() / all.len() as f64);
+        save(
+            &Histograms { panels },
+            out,
+            "fig4-direction-angle",
+            &mut drawn,
+        )?;
+    }
+    // Fig. 5.
+    for w in &runs.manifest.worlds {
+        let rs: Vec<&EpisodeResult> = runs
+            .results
+            .iter()
+            .filter(|r| r.scenario.name == w.name)
+            .collect();
+        let stem = format!("fig5-{}", w.name);
+        let file = resolve(&w.file, dir);
+        let r = crate::render::render_results(&file, &rs, out, &stem)
+            .map(|files| {
+                drawn.files.extend(files);
+                format!("{stem}.png")
+            })
+            .map_err(|e| format!("{e:#}"));
+        drawn.fig5.push((w.name.clone(), r));
+    }
+    // Fig. 8 and cost growth.
+    let curves = Curves {
+        worlds: worlds.iter().map(|w| w.to_string()).collect(),
+        runs: &runs.results,
+    };
+    save(&curves, out, "fig8-explored-volume", &mut drawn)?;
+    drawn.fig8 = true;
+    let mut cost = Cost {
+        worlds: worlds.iter().map(|w| w.to_string()).collect(),
+        runs: &runs.results,
+        fits: Vec::new(),
+    };
+    for w in &worlds {
+        for p in &runs.manifest.planners {
+            let pts = cost_points(runs.of(w, &p.name));
+            if let Some((a, b)) = fit(&pts) {
+                drawn
+                    .slopes
+                    .push((w.to_string(), p.name.clone(), 1e3 * b, a, pts.len()));
+                cost.fits.push((w.to_string(), p.name.clone(), a, b));
+            }
+        }
+    }
+    save(&cost, out, "cost-growth", &mut drawn)?;
+    Ok(drawn)
+}
+
+/// The scenario file of a manifest entry: as written (relative to the working directory),
+/// else relative to the results folder's repository.
+fn resolve(file: &str, dir: &Path) -> PathBuf {
+    let p = PathBuf::from(file);
+    if p.is_file() || p.is_absolute() {
+        return p;
+    }
+    dir.ancestors()
+        .map(|a| a.join(file))
+        .find(|c| c.is_file())
+        .unwrap_or(p)
+}
+
+/// Angles [deg] between a run's direction and its shadow's, at every iteration with both.
+pub fn direction_angles_deg(r: &EpisodeResult) -> Vec<f64> {
+    let unit = |[az, el]: [f64; 2]| {
+        let (se, ce) = el.sin_cos();
+        let (sa, ca) = az.sin_cos();
+        [ce * ca, ce * sa, se]
+    };
+    r.iterations
+        .iter()
+        .filter_map(|it| {
+            let a = unit(it.direction_rad?);
+            let b = unit(it.shadow.as_ref()?.direction_rad?);
+            let dot = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]).clamp(-1.0, 1.0);
+            Some(dot.acos().to_degrees())
+        })
+        .collect()
+}
+
+/// (explored volume [m³], t_c [ms]) at every iteration of the runs.
+fn cost_points<'a>(runs: impl Iterator<Item = &'a EpisodeResult>) -> Vec<(f64, f64)> {
+    runs.flat_map(|r| {
+        r.iterations
+            .iter()
+            .map(|it| (it.explored_volume_m3, 1e3 * it.compute_time_s))
+    })
+    .collect()
+}
+
+/// Least-squares line y = a + b x (none for fewer than 3 points or no spread in x).
+pub fn fit(pts: &[(f64, f64)]) -> Option<(f64, f64)> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    (sxx > 0.0).then(|| {
+        let b = sxy / sxx;
+        (my - b * mx, b)
+    })
+}
+
+struct Histograms {
+    panels: Vec<(String, Vec<f64>)>,
+}
+
+impl Figure for Histograms {
+    fn size(&self) -> (u32, u32) {
+        (420 * self.panels.len().max(1) as u32, 380)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        const BIN_DEG: f64 = 10.0;
+        let areas = root.split_evenly((1, self.panels.len().max(1)));
+        for (area, (world, angles)) in areas.iter().zip(&self.panels) {
+            let mut counts = [0usize; 18];
+            for a in angles {
+                counts[((a / BIN_DEG) as usize).min(17)] += 1;
+            }
+            let n = angles.len().max(1) as f64;
+            let top = counts.iter().copied().max().unwrap_or(1) as f64 / n;
+            let mean = angles.iter().sum::<f64>() / n;
+            let mut chart = ChartBuilder::on(area)
+                .caption(
+                    format!("{world}: mean {mean:.1}° (n = {})", angles.len()),
+                    ("sans-serif", 16),
+                )
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(50)
+                .build_cartesian_2d(0.0..180.0, 0.0..(top * 1.15).max(0.05))?;
+            chart
+                .configure_mesh()
+                .disable_x_mesh()
+                .x_desc("angle LB vs shadow GB [deg]")
+                .y_desc("share of iterations")
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            chart.draw_series(counts.iter().enumerate().map(|(i, c)| {
+                let x0 = i as f64 * BIN_DEG;
+                Rectangle::new(
+                    [(x0 + 0.5, 0.0), (x0 + BIN_DEG - 0.5, *c as f64 / n)],
+                    colour("lb").mix(0.8).filled(),
+                )
+            }))?;
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(mean, 0.0), (mean, top * 1.1)],
+                BLACK.stroke_width(2),
+            )))?;
+            chart.draw_series(std::iter::once(Text::new(
+                format!(" mean {mean:.1}°"),
+                (mean, top * 1.1),
+                ("sans-serif", 13),
+            )))?;
+        }
+        Ok(())
+    }
+}
+
+struct Curves<'a> {
+    worlds: Vec<String>,
+    runs: &'a [EpisodeResult],
+}
+
+/// Legend entries: one per planner present, in first-seen order.
+fn planners_of<'a>(runs: impl Iterator<Item = &'a EpisodeResult>) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for r in runs {
+        if !out.contains(&r.planner) {
+            out.push(r.planner.clone());
+        }
+    }
+    out
+}
+
+impl Figure for Curves<'_> {
+    fn size(&self) -> (u32, u32) {
+        (460 * self.worlds.len().max(1) as u32, 400)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let areas = root.split_evenly((1, self.worlds.len().max(1)));
+        for (area, world) in areas.iter().zip(&self.worlds) {
+            let rs: Vec<&EpisodeResult> = self
+                .runs
+                .iter()
+                .filter(|r| &r.scenario.name == world)
+                .collect();
+            let t_max = rs.iter().map(|r| r.mission_time_s).fold(1.0, f64::max);
+            let v_max = rs.iter().map(|r| r.explored_volume_m3).fold(1.0, f64::max);
+            let mut chart = ChartBuilder::on(area)
+                .caption(world.as_str(), ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.0..t_max * 1.02, 0.0..v_max * 1.05)?;
+            chart
+                .configure_mesh()
+                .x_desc("mission time [s]")
+                .y_desc("explored volume [m³]")
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            for planner in planners_of(rs.iter().copied()) {
+                let c = colour(&planner);
+                let mut first = true;
+                for r in rs.iter().filter(|r| r.planner == planner) {
+                    let line = r
+                        .volume_series
+                        .iter()
+                        .map(|v| (v.mission_time_s, v.explored_volume_m3));
+                    let series = chart.draw_series(LineSeries::new(line, c.stroke_width(2)))?;
+                    if first {
+                        series.label(planner.clone()).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
+                        });
+                        first = false;
+                    }
+                }
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()?;
+        }
+        Ok(())
+    }
+}
+
+struct Cost<'a> {
+    worlds: Vec<String>,
+    runs: &'a [EpisodeResult],
+    /// (world, planner, a [ms], b [ms per m³]).
+    fits: Vec<(String, String, f64, f64)>,
+}
+
+impl Figure for Cost<'_> {
+    fn size(&self) -> (u32, u32) {
+        (460 * self.worlds.len().max(1) as u32, 400)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let areas = root.split_evenly((1, self.worlds.len().max(1)));
+        for (area, world) in areas.iter().zip(&self.worlds) {
+            let rs: Vec<&EpisodeResult> = self
+                .runs
+                .iter()
+                .filter(|r| &r.scenario.name == world)
+                .collect();
+            let pts = cost_points(rs.iter().copied());
+            let v_max = pts.iter().map(|p| p.0).fold(1.0, f64::max);
+            let t_max = pts.iter().map(|p| p.1).fold(1.0, f64::max);
+            let t_min = pts
+                .iter()
+                .map(|p| p.1)
+                .filter(|t| *t > 0.0)
+                .fold(t_max, f64::min);
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{world}: t_c per iteration"), ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.0..v_max * 1.02, (t_min * 0.8..t_max * 1.25).log_scale())?;
+            chart
+                .configure_mesh()
+                .x_desc("explored volume at the iteration [m³]")
+                .y_desc("t_c [ms] (log)")
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            for planner in planners_of(rs.iter().copied()) {
+                let c = colour(&planner);
+                let p = cost_points(rs.iter().copied().filter(|r| r.planner == planner));
+                chart
+                    .draw_series(
+                        p.iter()
+                            .filter(|(_, t)| *t > 0.0)
+                            .map(|&(v, t)| Circle::new((v, t), 2, c.mix(0.5).filled())),
+                    )?
+                    .label(planner.clone())
+                    .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
+                if let Some((_, _, a, b)) =
+                    self.fits.iter().find(|f| &f.0 == world && f.1 == planner)
+                {
+                    // The fit over the planner's own volume range, where it is positive.
+                    let lo = p.iter().map(|q| q.0).fold(f64::INFINITY, f64::min);
+                    let hi = p.iter().map(|q| q.0).fold(0.0, f64::max);
+                    let line: Vec<(f64, f64)> = (0..=50)
+                        .map(|i| lo + (hi - lo) * f64::from(i) / 50.0)
+                        .map(|v| (v, a + b * v))
+                        .filter(|(_, t)| *t >= t_min * 0.8)
+                        .collect();
+                    chart.draw_series(LineSeries::new(line, c.stroke_width(2)))?;
+                }
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_line_is_fitted_exactly() {
+        let pts: Vec<(f64, f64)> = (0..10)
+            .map(|i| (f64::from(i), 2.0 + 0.5 * f64::from(i)))
+            .collect();
+        let (a, b) = fit(&pts).unwrap();
+        assert!((a - 2.0).abs() < 1e-12 && (b - 0.5).abs() < 1e-12);
+        assert!(fit(&pts[..2]).is_none());
+        assert!(fit(&[(1.0, 1.0), (1.0, 2.0), (1.0, 3.0)]).is_none());
+    }
+}
