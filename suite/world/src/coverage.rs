@@ -329,6 +329,32 @@ mod tests {
     }
 
     #[test]
+    fn the_near_count_stops_at_its_range() {
+        let world = World::new(box_room([6.0, 4.0, 3.0])).unwrap();
+        let origin = Vec3::new(0.5, 1.0, 1.0);
+        let end = Vec3::new(5.5, 1.0, 1.0);
+        // The whole ray is within 10 m: near and explored agree.
+        let mut far = Coverage::new(&world, 0.2).with_near_range(10.0);
+        far.integrate(origin, &[end], false);
+        assert!(far.explored_volume_m3() > 0.0);
+        assert_eq!(far.explored_near_volume_m3(), far.explored_volume_m3());
+        // Within 2 m of the origin: the voxels whose centres lie in [0.5, 2.5] m of x.
+        let mut near = Coverage::new(&world, 0.2).with_near_range(2.0);
+        let new = near.integrate(origin, &[end], false);
+        assert_eq!(new, 26, "voxels 0.4..5.6 m along x");
+        let voxels = (near.explored_near_volume_m3() / near.voxel_volume_m3()).round();
+        assert_eq!(voxels, 10.0, "centres 0.5..2.3 m, within 2 m of 0.5 m");
+        // Counting again adds nothing; clearing forgets both.
+        near.integrate(origin, &[end], true);
+        assert_eq!(
+            (near.explored_near_volume_m3() / near.voxel_volume_m3()).round(),
+            10.0
+        );
+        near.clear_observed();
+        assert_eq!(near.explored_near_volume_m3(), 0.0);
+    }
+
+    #[test]
     fn interior_of_a_box_room() {
         let cov = grid();
         // 6 x 4 x 3 m = 72 m³ = 9000 voxels of 0.2 m.
