@@ -147,12 +147,21 @@ pub struct Manifest {
 
 impl Manifest {
     /// The manifest without what may differ between shards of one reproduction.
+    /// Files count by their hashes, not by where they were read from (shards of one
+    /// reproduction may run in different checkouts).
     fn identity(&self) -> Manifest {
-        Manifest {
+        let mut m = Manifest {
             shard: None,
             provenance: sim::Provenance::default(),
             ..self.clone()
+        };
+        for w in &mut m.worlds {
+            w.file.clear();
         }
+        for p in &mut m.planners {
+            p.model_file = None;
+        }
+        m
     }
 
     /// Reads `dir/manifest.json`, refusing a file of another format or version.
