@@ -219,6 +219,35 @@ impl Manifest {
     }
 }
 
+/// Why `r` is not the run `id` of `m` (another world, planner, seed, world version, model,
+/// planner or episode configuration, or commit), if it is not.
+pub fn mismatch(m: &Manifest, id: &str, r: &EpisodeResult) -> Option<String> {
+    let world = m.worlds.iter().find(|w| w.name == r.scenario.name);
+    let planner = m.planners.iter().find(|p| p.name == r.planner);
+    let why = if run_id(&r.scenario.name, &r.planner, r.seed) != id {
+        format!(
+            "it is a run of {} / {} / seed {}",
+            r.scenario.name, r.planner, r.seed
+        )
+    } else if r.provenance.commit != m.commit {
+        format!(
+            "flown by commit {}, the manifest's is {}",
+            r.provenance.commit, m.commit
+        )
+    } else if world.is_none_or(|w| {
+        w.file_hash != r.scenario.file_hash || w.mesh_file_hash != r.scenario.mesh_file_hash
+    }) {
+        "flown in another version of the world".to_string()
+    } else if planner.is_none_or(|p| p.config != r.planner_config || p.model_hash != r.model_hash) {
+        "flown with another planner configuration or model".to_string()
+    } else if r.config != m.config {
+        "flown with another episode configuration".to_string()
+    } else {
+        return None;
+    };
+    Some(why)
+}
+
 /// Run folder name.
 pub fn run_id(world: &str, planner: &str, seed: u64) -> String {
     format!("{world}-{planner}-seed{seed}")
@@ -373,6 +402,13 @@ pub fn reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         manifest.provenance = there.provenance;
     }
     write_atomic(&out.join(MANIFEST), &serde_json::to_vec_pretty(&manifest)?)?;
+    if manifest.commit.ends_with("-dirty") {
+        eprintln!(
+            "warning: this build's commit is `{}`: runs kept from an earlier invocation may \
+             come from other uncommitted code; results meant to be cited need a clean build",
+            manifest.commit
+        );
+    }
     let mine = manifest.shard_runs(args.shard);
     let bar = ProgressBar::new(mine.len() as u64);
     bar.set_style(
@@ -466,9 +502,12 @@ fn fly(
         model_hash,
         ..EpisodeSetup::new(world, scenario, seed)
     };
+    // A run is kept only from the same commit (under `-dirty`, `reproduce` warns that the
+    // code may have changed between invocations without the commit saying so).
     if let Some(done) = crate::sweep::finished(dir, &setup, config, spec.name())
         && done.provenance.commit == provenance.commit
         && done.shadow.is_some() == entry.shadow.is_some()
+        && done.exploration_rate_near_m3_s.is_some()
     {
         drop(done);
         return Ok(Flown::Kept);
@@ -536,24 +575,45 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
             .into());
         }
     }
-    let mut copied = 0;
+    if args.out.join(MANIFEST).is_file() {
+        let there = Manifest::read(&args.out)?;
+        if let Some(what) = there.differs(first) {
+            return Err(BadInput::msg(format!(
+                "{} holds another reproduction (its {what} differs): merge into a new folder",
+                args.out.display()
+            ))
+            .into());
+        }
+    }
+    // Every run found, checked against the manifest, before anything is written.
+    let mut chosen: Vec<(&str, Vec<u8>)> = Vec::new();
     let mut missing = Vec::new();
     for id in &first.runs {
-        let mut found: Option<(Vec<u8>, &Path)> = None;
+        let mut found: Option<(Vec<u8>, EpisodeResult, &Path)> = None;
         for dir in &args.shards {
             let file = dir.join(id).join("episode.json");
             let Ok(bytes) = std::fs::read(&file) else {
                 continue;
             };
-            if serde_json::from_slice::<EpisodeResult>(&bytes).is_err() {
-                return Err(BadInput::msg(format!(
+            let r: EpisodeResult = serde_json::from_slice(&bytes).map_err(|_| {
+                BadInput::msg(format!(
                     "{}: not a whole episode.json (an interrupted shard? re-run it)",
+                    file.display()
+                ))
+            })?;
+            if let Some(why) = mismatch(first, id, &r) {
+                return Err(BadInput::msg(format!(
+                    "{}: not run {id} of this reproduction: {why}",
                     file.display()
                 ))
                 .into());
             }
             match &found {
-                Some((b, at)) if *b != bytes => {
+                // The same run twice must be the same flight (wall times may differ).
+                Some((_, r0, at))
+                    if r0.trajectory_hash != r.trajectory_hash
+                        || r0.exploration_rate_m3_s != r.exploration_rate_m3_s =>
+                {
                     return Err(BadInput::msg(format!(
                         "run {id} is in {} and {} with different results",
                         at.display(),
@@ -562,14 +622,11 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
                     .into());
                 }
                 Some(_) => {}
-                None => found = Some((bytes, dir.as_path())),
+                None => found = Some((bytes, r, dir.as_path())),
             }
         }
         match found {
-            Some((bytes, _)) => {
-                write_atomic(&args.out.join(id).join("episode.json"), &bytes)?;
-                copied += 1;
-            }
+            Some((bytes, _, _)) => chosen.push((id.as_str(), bytes)),
             None => missing.push(id.as_str()),
         }
     }
@@ -581,6 +638,10 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<()> {
             missing.join(", ")
         ))
         .into());
+    }
+    let copied = chosen.len();
+    for (id, bytes) in &chosen {
+        write_atomic(&args.out.join(id).join("episode.json"), bytes)?;
     }
     let merged = Manifest {
         shard: None,

@@ -186,6 +186,16 @@ fn reproduce_resumes_shards_merge_and_the_report_holds_the_results() {
         .filter(|l| l.starts_with("| straight | ") && l.split('|').count() == 5)
         .count();
     assert_eq!(fig4_rows, 1, "{report}");
+    // A run file that is not the run its folder names is refused, not tabulated.
+    std::fs::copy(
+        PathBuf::from(&merged).join("straight-gap-seed1/episode.json"),
+        PathBuf::from(&merged).join("straight-gap-seed2/episode.json"),
+    )
+    .unwrap();
+    let wrong = tunnelbench(&["report", &merged]);
+    assert_eq!(wrong.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&wrong.stderr);
+    assert!(err.contains("not run straight-gap-seed2"), "{err}");
     // `report` alone writes the same file from the same results.
     ok(&["report", &full, "-o", &at("again")]);
     let again = std::fs::read_to_string(tmp.path().join("again/REPRODUCTION.md")).unwrap();

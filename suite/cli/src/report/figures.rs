@@ -17,8 +17,8 @@ use crate::run::write_atomic;
 pub struct Drawn {
     /// Files written (PNG and SVG).
     pub files: Vec<PathBuf>,
-    /// Fig. 4 over every world: mean angle [deg] and count.
-    pub fig4_mean_deg: Option<f64>,
+    /// Fig. 4 over the worlds the paper gives its mean for (T and square) [deg].
+    pub fig4_paper_worlds_deg: Option<f64>,
     /// Fig. 4 per world: (world, mean [deg], iterations).
     pub fig4: Vec<(String, f64, usize)>,
     /// Fig. 5 per world: the PNG's file name, or why it is missing.
@@ -157,12 +157,15 @@ pub fn draw_all(runs: &Runs, dir: &Path, out: &Path) -> anyhow::Result<Drawn> {
         if !angles.is_empty() {
             let mean = angles.iter().sum::<f64>() / angles.len() as f64;
             drawn.fig4.push((w.to_string(), mean, angles.len()));
-            all.extend_from_slice(&angles);
+            if matches!(*w, "t-junction" | "square-circuit") {
+                all.extend_from_slice(&angles);
+            }
             panels.push((w.to_string(), angles));
         }
     }
     if !panels.is_empty() {
-        drawn.fig4_mean_deg = Some(all.iter().sum::<f64>() / all.len() as f64);
+        drawn.fig4_paper_worlds_deg =
+            (!all.is_empty()).then(|| all.iter().sum::<f64>() / all.len() as f64);
         save(
             &Histograms { panels },
             out,

@@ -122,6 +122,13 @@ impl Runs {
                             e.column()
                         ))
                     })?;
+                    if let Some(why) = crate::reproduce::mismatch(&manifest, id, &r) {
+                        return Err(BadInput::msg(format!(
+                            "{}: not run {id} of the folder's manifest: {why}",
+                            file.display()
+                        ))
+                        .into());
+                    }
                     results.push(r);
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => missing.push(id.clone()),
@@ -315,7 +322,7 @@ fn markdown(
                 format!(
                     ", model `{}` blake3 `{}`",
                     p.model_file.as_deref().unwrap_or("?"),
-                    &h[..16.min(h.len())]
+                    h.get(..16).unwrap_or(h)
                 )
             })
             .unwrap_or_default();
@@ -332,7 +339,7 @@ fn markdown(
             "- world `{}`: `{}` blake3 `{}`, seeds {:?}",
             w.name,
             w.file,
-            &w.file_hash[..16.min(w.file_hash.len())],
+            w.file_hash.get(..16).unwrap_or(&w.file_hash),
             w.seeds
         );
     }
@@ -367,14 +374,14 @@ fn markdown(
     let _ = writeln!(
         s,
         "Ours: mean ± sd over seeds (sd only with two or more). e_r counts the compute charge; \
-         'flight' leaves it out; '50 m' counts only voxels within the expert's 50 m \
-         integration range of the sensor. t_c is the planning call's wall time here; the \
-         paper's t_c includes its ROS map upkeep, timed on {}.\n",
-        paper.machine
+         'flight' leaves it out; 'near' counts only voxels within {:.0} m of the sensor (the \
+         expert's integration range). t_c is the planning call's wall time here; the paper's \
+         t_c includes its ROS map upkeep, timed on {}.\n",
+        m.config.near_range_m, paper.machine
     );
     let _ = writeln!(
         s,
-        "| world | planner | runs | e_r [m³/s] | e_r flight | e_r 50 m | t_c median [ms] | t_c p95 [ms] | N_c | coverage | collisions | paper e_r | paper t_c [s] | paper N_c |"
+        "| world | planner | runs | e_r [m³/s] | e_r flight | e_r near | t_c median [ms] | t_c p95 [ms] | N_c | coverage | collisions | paper e_r | paper t_c [s] | paper N_c |"
     );
     let _ = writeln!(
         s,
@@ -433,7 +440,7 @@ fn markdown(
     let _ = writeln!(s, "\n### LB against GB, ours and the paper's\n");
     let _ = writeln!(
         s,
-        "| world | e_r LB/GB ours | paper | e_r flight LB/GB | e_r 50 m LB/GB | t_c GB/LB ours | paper | N_c LB/GB ours | paper |"
+        "| world | e_r LB/GB ours | paper | e_r flight LB/GB | e_r near LB/GB | t_c GB/LB ours | paper | N_c LB/GB ours | paper |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for w in &m.worlds {
@@ -477,7 +484,7 @@ fn markdown(
             1e3 * r.compute_time_s.median,
             r.collisions,
             r.wall_time_s,
-            &r.trajectory_hash[..16.min(r.trajectory_hash.len())]
+            r.trajectory_hash.get(..16).unwrap_or(&r.trajectory_hash)
         );
     }
     s
@@ -494,9 +501,10 @@ fn differences(
     let _ = writeln!(
         s,
         "- **Worlds and volume.** Our worlds are our reconstructions of the paper's, not its \
-         meshes, and our explored volume is ground-truth ray coverage out to the LiDAR's 100 m. \
-         Absolute e_r therefore differs; compare the LB/GB ratios, and the '50 m' column, \
-         which counts coverage only within the expert's integration range."
+         meshes, and our explored volume is ground-truth ray coverage out to the LiDAR's {:.0} m. \
+         Absolute e_r therefore differs; compare the LB/GB ratios, and the 'near' column, \
+         which counts coverage only within {:.0} m (the expert's integration range).",
+        runs.manifest.config.lidar.max_range_m, runs.manifest.config.near_range_m
     );
     for w in &runs.manifest.worlds {
         let (Some(lb), Some(gb)) = (line(lines, &w.name, "lb"), line(lines, &w.name, "gb")) else {
@@ -548,18 +556,21 @@ fn differences(
         let _ = writeln!(
             s,
             "- **{w}: {n} LB runs give {distinct} distinct trajectories.** The policy and the \
-             simulator are deterministic and the start pose is the scenario's, so the seed \
-             only moves LB through the measured compute charge; GB's sampling follows the seed."
+             simulator are deterministic and the start pose is the scenario's; the seed moves \
+             LB only through the LiDAR's range noise (σ = {} m here) and the measured compute \
+             charge, while GB's sampling follows it.",
+            runs.manifest.config.lidar.range_noise_std_m
         );
     }
-    if let Some(mean) = figs.fig4_mean_deg {
+    if let Some(mean) = figs.fig4_paper_worlds_deg {
         let theirs = paper
             .other_figures
             .get("lb_gb_mean_abs_direction_difference_deg")
             .copied();
         let _ = writeln!(
             s,
-            "- **Fig. 4: mean angle between LB's and the shadow GB's directions {mean:.1}° here{}.** \
+            "- **Fig. 4: mean angle between LB's and the shadow GB's directions over T and square \
+             {mean:.1}° here{}.** \
              The shadow maps the same scans but plans its own exploration from a map LB's \
              flight built, so a GB that would have flown elsewhere disagrees by design.",
             theirs.map_or(String::new(), |t| format!(", {t:.0}° in the paper"))
