@@ -328,13 +328,18 @@ where
     )))?;
     chart.draw_series(std::iter::once(Circle::new(tip, 4, RED.filled())))?;
     let axes = marker.axes;
-    for t in tracks {
+    // Earlier tracks are drawn wider and translucent, so a later one flown over the same
+    // ground stays visible inside it.
+    for (i, t) in tracks.iter().enumerate() {
         let line = t.points_m.iter().map(|p| (p[axes[0]], p[axes[1]]));
         let colour = t.colour;
+        let width = 2 + 3 * (tracks.len() - 1 - i) as u32;
         chart
             .draw_series(std::iter::once(PathElement::new(
                 line.collect::<Vec<_>>(),
-                colour.stroke_width(2),
+                colour
+                    .mix(if i + 1 == tracks.len() { 1.0 } else { 0.6 })
+                    .stroke_width(width),
             )))?
             .label(t.label.as_str())
             .legend(move |(x, y)| {

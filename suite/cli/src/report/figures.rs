@@ -25,6 +25,9 @@ pub struct Drawn {
     pub fig5: Vec<(String, Result<String, String>)>,
     /// Cost growth fits: (world, planner, slope [ms per 1000 m³], intercept [ms], points).
     pub slopes: Vec<(String, String, f64, f64, usize)>,
+    /// Median t_c [ms] over the first and the last third of each (world, planner)'s
+    /// iterations in mission order (robust to the heavy first call).
+    pub thirds: Vec<(String, String, f64, f64)>,
     /// Fig. 8 was drawn.
     pub fig8: bool,
 }
@@ -87,11 +90,28 @@ impl Drawn {
         );
         let _ = writeln!(
             s,
-            "| world | planner | iterations | a [ms] | b [ms per 1000 m³] |\n|---|---|---|---|---|"
+            "| world | planner | iterations | a [ms] | b [ms per 1000 m³] | median t_c, first third [ms] | last third [ms] |\n|---|---|---|---|---|---|---|"
         );
         for (w, p, b, a, n) in &self.slopes {
-            let _ = writeln!(s, "| {w} | {p} | {n} | {a:.2} | {b:.3} |");
+            let (first, last) = self
+                .thirds
+                .iter()
+                .find(|t| &t.0 == w && &t.1 == p)
+                .map_or(("–".into(), "–".into()), |t| {
+                    (format!("{:.2}", t.2), format!("{:.2}", t.3))
+                });
+            let _ = writeln!(
+                s,
+                "| {w} | {p} | {n} | {a:.2} | {b:.3} | {first} | {last} |"
+            );
         }
+        let _ = writeln!(
+            s,
+            "\nThe line is fitted to every iteration, so a planner's heavy first call (GB builds \
+             its first graph on an empty map) weighs on it; the medians by thirds of the \
+             mission are the robust reading. The y axis is logarithmic, so a straight fit \
+             shows as a curve."
+        );
     }
 }
 
@@ -205,6 +225,29 @@ pub fn draw_all(runs: &Runs, dir: &Path, out: &Path) -> anyhow::Result<Drawn> {
     for w in &worlds {
         for p in &runs.manifest.planners {
             let pts = cost_points(runs.of(w, &p.name));
+            let mut ts: Vec<(f64, f64)> = runs
+                .of(w, &p.name)
+                .flat_map(|r| {
+                    r.iterations
+                        .iter()
+                        .map(|it| (it.mission_time_s, 1e3 * it.compute_time_s))
+                })
+                .collect();
+            ts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            if ts.len() >= 3 {
+                let third = ts.len() / 3;
+                let median = |v: &[(f64, f64)]| {
+                    let mut t: Vec<f64> = v.iter().map(|x| x.1).collect();
+                    t.sort_by(f64::total_cmp);
+                    t[t.len() / 2]
+                };
+                drawn.thirds.push((
+                    w.to_string(),
+                    p.name.clone(),
+                    median(&ts[..third]),
+                    median(&ts[ts.len() - third..]),
+                ));
+            }
             if let Some((a, b)) = fit(&pts) {
                 drawn
                     .slopes
