@@ -495,13 +495,7 @@ fn fly(
     provenance: &sim::Provenance,
     dir: &Path,
 ) -> anyhow::Result<Flown> {
-    let (mut planner, planner_config, model_hash) = spec.build(seed)?;
-    let setup = EpisodeSetup {
-        provenance: provenance.clone(),
-        planner_config,
-        model_hash,
-        ..EpisodeSetup::new(world, scenario, seed)
-    };
+    let (mut planner, setup) = spec.episode(world, scenario, seed, provenance)?;
     // A run is kept only from the same commit (under `-dirty`, `reproduce` warns that the
     // code may have changed between invocations without the commit saying so).
     if let Some(done) = crate::sweep::finished(dir, &setup, config, spec.name())

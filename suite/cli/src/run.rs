@@ -329,6 +329,25 @@ impl PlannerSpec {
             .map_or(Path::new(""), |lb| lb.path.as_path())
     }
 
+    /// A fresh planner for an episode in `scenario`'s world with `seed`, and the episode's
+    /// setup recording its configuration, model hash and `provenance`.
+    pub fn episode<'w>(
+        &self,
+        world: &'w world::World,
+        scenario: &scenario::Scenario,
+        seed: u64,
+        provenance: &sim::Provenance,
+    ) -> anyhow::Result<(Box<dyn Planner>, EpisodeSetup<'w>)> {
+        let (planner, planner_config, model_hash) = self.build(seed)?;
+        let setup = EpisodeSetup {
+            provenance: provenance.clone(),
+            planner_config,
+            model_hash,
+            ..EpisodeSetup::new(world, scenario, seed)
+        };
+        Ok((planner, setup))
+    }
+
     /// The planner's name as results record it.
     pub fn name(&self) -> &'static str {
         match self.kind {

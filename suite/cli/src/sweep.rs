@@ -200,13 +200,8 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
                     let (scenario, world) = &worlds[w];
                     let outcome = (|| -> anyhow::Result<Row> {
                         let dir = out.join(format!("{}-seed{seed}", scenario.name));
-                        let (mut planner, planner_config, model_hash) = spec.build(seed)?;
-                        let setup = EpisodeSetup {
-                            provenance: provenance.clone(),
-                            planner_config,
-                            model_hash,
-                            ..EpisodeSetup::new(world, scenario, seed)
-                        };
+                        let (mut planner, setup) =
+                            spec.episode(world, scenario, seed, &provenance)?;
                         if let Some(done) = finished(&dir, &setup, &config, spec.name()) {
                             return Ok(Row::of(&done));
                         }

@@ -127,7 +127,11 @@ pub fn colour(planner: &str) -> RGBColor {
 
 /// A figure drawable on any plotters backend.
 trait Figure {
-    fn size(&self) -> (u32, u32);
+    /// Panels side by side (one per world).
+    fn panels(&self) -> usize;
+    fn size(&self) -> (u32, u32) {
+        panels_size(self.panels())
+    }
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
     where
         DB::ErrorType: 'static;
@@ -211,17 +215,14 @@ pub fn draw_all(runs: &Runs, dir: &Path, out: &Path) -> anyhow::Result<Drawn> {
         drawn.fig5.push((w.name.clone(), r));
     }
     // Fig. 8 and cost growth.
-    let curves = Curves {
+    let mut figure = PerWorld {
         worlds: worlds.iter().map(|w| w.to_string()).collect(),
         runs: &runs.results,
+        kind: Panels::Volume,
     };
-    save(&curves, out, "fig8-explored-volume", &mut drawn)?;
+    save(&figure, out, "fig8-explored-volume", &mut drawn)?;
     drawn.fig8 = true;
-    let mut cost = Cost {
-        worlds: worlds.iter().map(|w| w.to_string()).collect(),
-        runs: &runs.results,
-        fits: Vec::new(),
-    };
+    let mut fits = Vec::new();
     for w in &worlds {
         for p in &runs.manifest.planners {
             let pts = cost_points(runs.of(w, &p.name));
@@ -252,11 +253,12 @@ pub fn draw_all(runs: &Runs, dir: &Path, out: &Path) -> anyhow::Result<Drawn> {
                 drawn
                     .slopes
                     .push((w.to_string(), p.name.clone(), 1e3 * b, a, pts.len()));
-                cost.fits.push((w.to_string(), p.name.clone(), a, b));
+                fits.push((w.to_string(), p.name.clone(), a, b));
             }
         }
     }
-    save(&cost, out, "cost-growth", &mut drawn)?;
+    figure.kind = Panels::Cost(fits);
+    save(&figure, out, "cost-growth", &mut drawn)?;
     Ok(drawn)
 }
 
@@ -322,8 +324,8 @@ struct Histograms {
 }
 
 impl Figure for Histograms {
-    fn size(&self) -> (u32, u32) {
-        (420 * self.panels.len().max(1) as u32, 380)
+    fn panels(&self) -> usize {
+        self.panels.len()
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
@@ -377,9 +379,27 @@ impl Figure for Histograms {
     }
 }
 
-struct Curves<'a> {
-    worlds: Vec<String>,
-    runs: &'a [EpisodeResult],
+/// One panel per world side by side, each drawn by `panel` with that world's runs.
+fn world_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    worlds: &[String],
+    runs: &[EpisodeResult],
+    mut panel: impl FnMut(&DrawingArea<DB, Shift>, &str, &[&EpisodeResult]) -> anyhow::Result<()>,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let areas = root.split_evenly((1, worlds.len().max(1)));
+    for (area, world) in areas.iter().zip(worlds) {
+        let rs: Vec<&EpisodeResult> = runs.iter().filter(|r| &r.scenario.name == world).collect();
+        panel(area, world, &rs)?;
+    }
+    Ok(())
+}
+
+/// Pixels of `n` world panels side by side.
+fn panels_size(n: usize) -> (u32, u32) {
+    (460 * n.max(1) as u32, 400)
 }
 
 /// Legend entries: one per planner present, in first-seen order.
@@ -393,143 +413,151 @@ fn planners_of<'a>(runs: impl Iterator<Item = &'a EpisodeResult>) -> Vec<String>
     out
 }
 
-impl Figure for Curves<'_> {
-    fn size(&self) -> (u32, u32) {
-        (460 * self.worlds.len().max(1) as u32, 400)
-    }
-
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        let areas = root.split_evenly((1, self.worlds.len().max(1)));
-        for (area, world) in areas.iter().zip(&self.worlds) {
-            let rs: Vec<&EpisodeResult> = self
-                .runs
-                .iter()
-                .filter(|r| &r.scenario.name == world)
-                .collect();
-            let t_max = rs.iter().map(|r| r.mission_time_s).fold(1.0, f64::max);
-            let v_max = rs.iter().map(|r| r.explored_volume_m3).fold(1.0, f64::max);
-            let mut chart = ChartBuilder::on(area)
-                .caption(world.as_str(), ("sans-serif", 16))
-                .margin(10)
-                .x_label_area_size(35)
-                .y_label_area_size(60)
-                .build_cartesian_2d(0.0..t_max * 1.02, 0.0..v_max * 1.05)?;
-            chart
-                .configure_mesh()
-                .x_desc("mission time [s]")
-                .y_desc("explored volume [m³]")
-                .label_style(("sans-serif", 12))
-                .draw()?;
-            for planner in planners_of(rs.iter().copied()) {
-                let c = colour(&planner);
-                let mut first = true;
-                for r in rs.iter().filter(|r| r.planner == planner) {
-                    let line = r
-                        .volume_series
-                        .iter()
-                        .map(|v| (v.mission_time_s, v.explored_volume_m3));
-                    let series = chart.draw_series(LineSeries::new(line, c.stroke_width(2)))?;
-                    if first {
-                        series.label(planner.clone()).legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
-                        });
-                        first = false;
-                    }
-                }
-            }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 13))
-                .draw()?;
-        }
-        Ok(())
-    }
-}
-
-struct Cost<'a> {
+/// A figure of one panel per world over the runs.
+struct PerWorld<'a> {
     worlds: Vec<String>,
     runs: &'a [EpisodeResult],
-    /// (world, planner, a [ms], b [ms per m³]).
-    fits: Vec<(String, String, f64, f64)>,
+    kind: Panels,
 }
 
-impl Figure for Cost<'_> {
-    fn size(&self) -> (u32, u32) {
-        (460 * self.worlds.len().max(1) as u32, 400)
+/// What each world's panel shows.
+enum Panels {
+    /// Explored volume over mission time, a line per run (Fig. 8).
+    Volume,
+    /// t_c against explored volume with the fitted lines: (world, planner, a [ms], b [ms per m³]).
+    Cost(Vec<(String, String, f64, f64)>),
+}
+
+impl Figure for PerWorld<'_> {
+    fn panels(&self) -> usize {
+        self.worlds.len()
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
     where
         DB::ErrorType: 'static,
     {
-        let areas = root.split_evenly((1, self.worlds.len().max(1)));
-        for (area, world) in areas.iter().zip(&self.worlds) {
-            let rs: Vec<&EpisodeResult> = self
-                .runs
-                .iter()
-                .filter(|r| &r.scenario.name == world)
-                .collect();
-            let pts = cost_points(rs.iter().copied());
-            let v_max = pts.iter().map(|p| p.0).fold(1.0, f64::max);
-            let t_max = pts.iter().map(|p| p.1).fold(1.0, f64::max);
-            let t_min = pts
-                .iter()
-                .map(|p| p.1)
-                .filter(|t| *t > 0.0)
-                .fold(t_max, f64::min);
-            let mut chart = ChartBuilder::on(area)
-                .caption(format!("{world}: t_c per iteration"), ("sans-serif", 16))
-                .margin(10)
-                .x_label_area_size(35)
-                .y_label_area_size(60)
-                .build_cartesian_2d(0.0..v_max * 1.02, (t_min * 0.8..t_max * 1.25).log_scale())?;
-            chart
-                .configure_mesh()
-                .x_desc("explored volume at the iteration [m³]")
-                .y_desc("t_c [ms] (log)")
-                .label_style(("sans-serif", 12))
-                .draw()?;
-            for planner in planners_of(rs.iter().copied()) {
-                let c = colour(&planner);
-                let p = cost_points(rs.iter().copied().filter(|r| r.planner == planner));
-                chart
-                    .draw_series(
-                        p.iter()
-                            .filter(|(_, t)| *t > 0.0)
-                            .map(|&(v, t)| Circle::new((v, t), 2, c.mix(0.5).filled())),
-                    )?
-                    .label(planner.clone())
-                    .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
-                if let Some((_, _, a, b)) =
-                    self.fits.iter().find(|f| &f.0 == world && f.1 == planner)
-                {
-                    // The fit over the planner's own volume range, where it is positive.
-                    let lo = p.iter().map(|q| q.0).fold(f64::INFINITY, f64::min);
-                    let hi = p.iter().map(|q| q.0).fold(0.0, f64::max);
-                    let line: Vec<(f64, f64)> = (0..=50)
-                        .map(|i| lo + (hi - lo) * f64::from(i) / 50.0)
-                        .map(|v| (v, a + b * v))
-                        .filter(|(_, t)| *t >= t_min * 0.8)
-                        .collect();
-                    chart.draw_series(LineSeries::new(line, c.stroke_width(2)))?;
-                }
-            }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 13))
-                .draw()?;
-        }
-        Ok(())
+        world_panels(
+            root,
+            &self.worlds,
+            self.runs,
+            |area, world, rs| match &self.kind {
+                Panels::Volume => volume_panel(area, world, rs),
+                Panels::Cost(fits) => cost_panel(area, world, rs, fits),
+            },
+        )
     }
+}
+
+fn volume_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    world: &str,
+    rs: &[&EpisodeResult],
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let t_max = rs.iter().map(|r| r.mission_time_s).fold(1.0, f64::max);
+    let v_max = rs.iter().map(|r| r.explored_volume_m3).fold(1.0, f64::max);
+    let mut chart = ChartBuilder::on(area)
+        .caption(world, ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..t_max * 1.02, 0.0..v_max * 1.05)?;
+    chart
+        .configure_mesh()
+        .x_desc("mission time [s]")
+        .y_desc("explored volume [m³]")
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    for planner in planners_of(rs.iter().copied()) {
+        let c = colour(&planner);
+        let mut first = true;
+        for r in rs.iter().filter(|r| r.planner == planner) {
+            let line = r
+                .volume_series
+                .iter()
+                .map(|v| (v.mission_time_s, v.explored_volume_m3));
+            let series = chart.draw_series(LineSeries::new(line, c.stroke_width(2)))?;
+            if first {
+                series.label(planner.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
+                });
+                first = false;
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()?;
+    Ok(())
+}
+
+fn cost_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    world: &str,
+    rs: &[&EpisodeResult],
+    fits: &[(String, String, f64, f64)],
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let pts = cost_points(rs.iter().copied());
+    let v_max = pts.iter().map(|p| p.0).fold(1.0, f64::max);
+    let t_max = pts.iter().map(|p| p.1).fold(1.0, f64::max);
+    let t_min = pts
+        .iter()
+        .map(|p| p.1)
+        .filter(|t| *t > 0.0)
+        .fold(t_max, f64::min);
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("{world}: t_c per iteration"), ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..v_max * 1.02, (t_min * 0.8..t_max * 1.25).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("explored volume at the iteration [m³]")
+        .y_desc("t_c [ms] (log)")
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    for planner in planners_of(rs.iter().copied()) {
+        let c = colour(&planner);
+        let p = cost_points(rs.iter().copied().filter(|r| r.planner == planner));
+        chart
+            .draw_series(
+                p.iter()
+                    .filter(|(_, t)| *t > 0.0)
+                    .map(|&(v, t)| Circle::new((v, t), 2, c.mix(0.5).filled())),
+            )?
+            .label(planner.clone())
+            .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
+        if let Some((_, _, a, b)) = fits.iter().find(|f| f.0 == world && f.1 == planner) {
+            // The fit over the planner's own volume range, where it is positive.
+            let lo = p.iter().map(|q| q.0).fold(f64::INFINITY, f64::min);
+            let hi = p.iter().map(|q| q.0).fold(0.0, f64::max);
+            let line: Vec<(f64, f64)> = (0..=50)
+                .map(|i| lo + (hi - lo) * f64::from(i) / 50.0)
+                .map(|v| (v, a + b * v))
+                .filter(|(_, t)| *t >= t_min * 0.8)
+                .collect();
+            chart.draw_series(LineSeries::new(line, c.stroke_width(2)))?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()?;
+    Ok(())
 }
 
 #[cfg(test)]
