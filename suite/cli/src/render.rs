@@ -123,8 +123,10 @@ pub fn render(file: &Path, out: &Path, runs: &[std::path::PathBuf]) -> anyhow::R
     let tmp = out.with_file_name(format!(".{name}.part.png"));
     {
         let root = BitMapBackend::new(&tmp, views.size()).into_drawing_area();
+        root.fill(&WHITE)?;
         draw(&root, &scenario, &views, &tracks)
             .with_context(|| format!("drawing {}", out.display()))?;
+        root.present()?;
     }
     std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
     println!(
@@ -149,25 +151,39 @@ pub fn render_results(
     for r in results {
         check_world(r, file, &scenario)?;
     }
-    let tracks: Vec<Track> = results.iter().map(|r| Track::of(r)).collect();
-    let views = Views::of(&world);
-    register_font();
-    let png = out.join(format!("{stem}.png"));
-    let tmp = out.join(format!(".{stem}.part.png"));
-    {
-        let root = BitMapBackend::new(&tmp, views.size()).into_drawing_area();
-        draw(&root, &scenario, &views, &tracks)
-            .with_context(|| format!("drawing {}", png.display()))?;
+    let view = WorldView {
+        scenario: &scenario,
+        views: Views::of(&world),
+        tracks: results.iter().map(|r| Track::of(r)).collect(),
+    };
+    Ok(crate::report::save_files(&view, out, stem)?.to_vec())
+}
+
+/// A world's views with runs over them, as a report figure.
+struct WorldView<'a> {
+    scenario: &'a scenario::Scenario,
+    views: Views,
+    tracks: Vec<Track>,
+}
+
+impl crate::report::Figure for WorldView<'_> {
+    fn panels(&self) -> usize {
+        1
     }
-    std::fs::rename(&tmp, &png).with_context(|| format!("writing {}", png.display()))?;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, views.size()).into_drawing_area();
-        draw(&root, &scenario, &views, &tracks)?;
+
+    fn size(&self) -> (u32, u32) {
+        self.views.size()
     }
-    let svg_file = out.join(format!("{stem}.svg"));
-    crate::run::write_atomic(&svg_file, svg.as_bytes())?;
-    Ok(vec![png, svg_file])
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(root, self.scenario, &self.views, &self.tracks)
+    }
 }
 
 /// The two projections of a world's interior.
@@ -212,7 +228,6 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
     let (_, top_h, _) = views.layout();
     let (upper, lower) = root.split_vertically(top_h);
     let start = scenario.start;
@@ -240,7 +255,6 @@ where
         &side_marker,
         tracks,
     )?;
-    root.present()?;
     Ok(())
 }
 

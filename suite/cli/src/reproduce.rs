@@ -501,25 +501,16 @@ fn fly(
     if let Some(done) = crate::sweep::finished(dir, &setup, config, spec.name())
         && done.provenance.commit == provenance.commit
         && done.shadow.is_some() == entry.shadow.is_some()
-        && done.exploration_rate_near_m3_s.is_some()
     {
         drop(done);
         return Ok(Flown::Kept);
     }
-    let mut shadow: Option<gbplanner::GbPlanner> = match entry.shadow {
-        Some(_) => Some(
-            gbplanner::GbPlanner::new(gbplanner::GbConfig::default(), seed)
-                .map_err(BadInput::of)?,
-        ),
-        None => None,
-    };
-    let extras = sim::Extras {
-        shadow: shadow.as_mut().map(|p| sim::Shadow {
-            planner: p,
-            take_over: false,
-        }),
-        sink: None,
-    };
+    let mut shadow = entry
+        .shadow
+        .as_ref()
+        .map(|_| crate::run::ShadowKind::Gb.planner(seed))
+        .transpose()?;
+    let extras = crate::run::watching(&mut shadow);
     let result = sim::run_episode_with(
         setup,
         config,

@@ -100,6 +100,30 @@ pub enum ShadowKind {
     Gb,
 }
 
+impl ShadowKind {
+    /// A fresh shadow planner for an episode with `seed`.
+    pub fn planner(self, seed: u64) -> anyhow::Result<Box<dyn Planner>> {
+        match self {
+            ShadowKind::Gb => Ok(Box::new(
+                gbplanner::GbPlanner::new(gbplanner::GbConfig::default(), seed)
+                    .map_err(BadInput::of)?,
+            )),
+        }
+    }
+}
+
+/// Episode extras with `shadow` (if any) only watching: mapping and planning beside the
+/// flying planner, never taking over (`run --shadow`, the reproduction's Fig. 4).
+pub fn watching(shadow: &mut Option<Box<dyn Planner>>) -> sim::Extras<'_> {
+    sim::Extras {
+        shadow: shadow.as_mut().map(|p| sim::Shadow {
+            planner: p.as_mut(),
+            take_over: false,
+        }),
+        sink: None,
+    }
+}
+
 /// Refuses a `--budget-s` that is not a positive number of seconds.
 pub fn check_budget(budget_s: Option<f64>) -> anyhow::Result<()> {
     if budget_s.is_some_and(|b| !(b > 0.0)) {
@@ -187,20 +211,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     } else {
         Box::new(sim::NullRecorder)
     };
-    let mut shadow: Option<Box<dyn Planner>> = match args.shadow {
-        Some(ShadowKind::Gb) => Some(Box::new(
-            gbplanner::GbPlanner::new(gbplanner::GbConfig::default(), seed)
-                .map_err(BadInput::of)?,
-        )),
-        None => None,
-    };
-    let extras = sim::Extras {
-        shadow: shadow.as_mut().map(|p| sim::Shadow {
-            planner: p.as_mut(),
-            take_over: false,
-        }),
-        sink: None,
-    };
+    let mut shadow = args.shadow.map(|k| k.planner(seed)).transpose()?;
+    let extras = watching(&mut shadow);
     let result = sim::run_episode_with(
         setup,
         &config,

@@ -346,8 +346,10 @@ pub(crate) fn finished(
         && r.scenario.mesh_file_hash == setup.scenario.mesh_file_hash
         && r.planner_config == setup.planner_config
         && r.model_hash == setup.model_hash
-        && r.config == *config)
-        .then_some(r)
+        && r.config == *config
+        // Results of builds before the near-range coverage lack its figure.
+        && r.exploration_rate_near_m3_s.is_some())
+    .then_some(r)
 }
 
 fn seed_text(seeds: &[u64]) -> String {

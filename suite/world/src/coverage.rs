@@ -270,6 +270,11 @@ impl Coverage {
     /// within the near range.
     fn walk(&self, a: Vec3, b: Vec3) -> [u64; 3] {
         let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
+        // Every voxel the walk visits holds a point of the segment, so its centre lies within
+        // half a voxel diagonal of it: a ray that short is near all along, with no test.
+        let half_diagonal = 0.5 * 3f32.sqrt() * self.voxel_m;
+        let all_near =
+            self.near_m2.is_finite() && (a.distance(b) + half_diagonal).powi(2) <= self.near_m2;
         let mut entered = false;
         for v in Dda::new(a, b, self.voxel_m) {
             let g = v - self.origin_voxel;
@@ -286,7 +291,9 @@ impl Coverage {
                 new += 1;
                 new_interior += u64::from(self.interior.get(i));
             }
-            if self.near_m2.is_finite() {
+            if all_near {
+                new_near += u64::from(self.near.set(i));
+            } else if self.near_m2.is_finite() {
                 let centre = (v.as_vec3() + 0.5) * self.voxel_m;
                 if centre.distance_squared(a) <= self.near_m2 {
                     new_near += u64::from(self.near.set(i));

@@ -126,7 +126,7 @@ pub fn colour(planner: &str) -> RGBColor {
 }
 
 /// A figure drawable on any plotters backend.
-trait Figure {
+pub trait Figure {
     /// Panels side by side (one per world).
     fn panels(&self) -> usize;
     fn size(&self) -> (u32, u32) {
@@ -137,8 +137,15 @@ trait Figure {
         DB::ErrorType: 'static;
 }
 
-/// Writes `fig` as `stem.png` and `stem.svg` in `out` (each atomically).
+/// Writes `fig` as `stem.png` and `stem.svg` in `out` (each atomically) and notes both in
+/// `drawn`.
 fn save(fig: &impl Figure, out: &Path, stem: &str, drawn: &mut Drawn) -> anyhow::Result<()> {
+    drawn.files.extend(save_files(fig, out, stem)?);
+    Ok(())
+}
+
+/// Writes `fig` as `stem.png` and `stem.svg` in `out` (each atomically); the two files.
+pub fn save_files(fig: &impl Figure, out: &Path, stem: &str) -> anyhow::Result<[PathBuf; 2]> {
     crate::render::register_font();
     let png = out.join(format!("{stem}.png"));
     let tmp = out.join(format!(".{stem}.part.png"));
@@ -159,9 +166,7 @@ fn save(fig: &impl Figure, out: &Path, stem: &str, drawn: &mut Drawn) -> anyhow:
     }
     let svg_file = out.join(format!("{stem}.svg"));
     write_atomic(&svg_file, svg.as_bytes())?;
-    drawn.files.push(png);
-    drawn.files.push(svg_file);
-    Ok(())
+    Ok([png, svg_file])
 }
 
 /// Draws every figure the results support into `out`.

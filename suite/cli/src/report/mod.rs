@@ -6,7 +6,7 @@
 
 mod figures;
 
-pub use figures::colour;
+pub use figures::{Figure, colour, save_files};
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
