@@ -435,7 +435,7 @@ pub fn write_card(c: &Card<'_>) -> anyhow::Result<()> {
             vec![format!("{}{read}", st.name), format!("{:.0}", st.wall_s)]
         }),
     );
-    let machine = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
+    let machine = crate::provenance();
     let _ = writeln!(
         s,
         "Machine: {} ({}, {} threads, {}), card written {}. Reproduce with `tunnelbench train --config {}` (same commit and seed: same expert dataset hash).",

@@ -214,7 +214,7 @@ pub fn fly(
     bar.set_position(0);
     let next = AtomicUsize::new(0);
     let done: Mutex<Vec<(usize, anyhow::Result<Dataset>)>> = Mutex::new(Vec::new());
-    let provenance = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
+    let provenance = crate::provenance();
     std::thread::scope(|scope| {
         for _ in 0..cfg.jobs.min(jobs.len()) {
             scope.spawn(|| {

@@ -102,6 +102,11 @@ pub struct TimingRatio {
 pub struct Baseline {
     /// Commit of the binary that flew the accepted runs (several if they differ).
     pub commits: Vec<String>,
+    /// How that binary was built (profile, opt-level, rustc wrapper). The timing ratios hold
+    /// only for runs from an equal build: clippy-driver's unoptimised MIR alone cut the GB/LB
+    /// ratio from ~41-68 to ~19 in the same dev profile, on the same machine.
+    #[serde(default)]
+    pub builds: Vec<String>,
     /// The command that wrote this file.
     pub command: String,
     /// How far results may move.
@@ -119,6 +124,7 @@ pub struct Baseline {
 struct Facts {
     file: PathBuf,
     commit: String,
+    build: String,
     run: BaselineRun,
     collisions: usize,
     t_c_median_s: f64,
@@ -129,6 +135,7 @@ impl Facts {
         Facts {
             file,
             commit: r.provenance.commit.clone(),
+            build: r.provenance.build.clone(),
             run: BaselineRun {
                 scenario: r.scenario.name.clone(),
                 planner: r.planner.clone(),
@@ -347,6 +354,24 @@ fn checks(baseline: &Baseline, results: &[Facts]) -> Vec<Check> {
             pass: within(n.paths as f64, b.paths as f64, bands.relative),
         });
     }
+    if !baseline.timing_ratios.is_empty() {
+        let now = builds(results);
+        let shown = |b: &[String]| {
+            if b.is_empty() {
+                "unrecorded".to_string()
+            } else {
+                b.join("; ")
+            }
+        };
+        out.push(Check {
+            run: "timing".into(),
+            what: "same build",
+            baseline: shown(&baseline.builds),
+            now: shown(&now),
+            band: "equal".into(),
+            pass: !now.is_empty() && now == baseline.builds,
+        });
+    }
     let now = timing_ratios(results);
     for b in &baseline.timing_ratios {
         let name = format!("{} seed {}", b.scenario, b.seed);
@@ -390,6 +415,14 @@ fn table(checks: &[Check], extra: &[String]) -> String {
     s
 }
 
+/// The distinct builds of `results`, sorted.
+fn builds(results: &[Facts]) -> Vec<String> {
+    let mut b: Vec<String> = results.iter().map(|f| f.build.clone()).collect();
+    b.sort();
+    b.dedup();
+    b
+}
+
 /// The baseline these results make, keeping `bands`.
 fn baseline_of(results: &[Facts], bands: Bands) -> Baseline {
     let mut commits: Vec<String> = results.iter().map(|f| f.commit.clone()).collect();
@@ -397,6 +430,7 @@ fn baseline_of(results: &[Facts], bands: Bands) -> Baseline {
     commits.dedup();
     Baseline {
         commits,
+        builds: builds(results),
         command: std::env::args().collect::<Vec<_>>().join(" "),
         bands,
         runs: results.iter().map(|f| f.run.clone()).collect(),
@@ -514,6 +548,7 @@ mod tests {
         Facts {
             file: PathBuf::from(format!("{scenario}-{planner}-{seed}/episode.json")),
             commit: "c0ffee".into(),
+            build: "debug opt-level 1".into(),
             run: BaselineRun {
                 scenario: scenario.into(),
                 planner: planner.into(),
@@ -591,6 +626,27 @@ mod tests {
             failing(&b, &r),
             vec![("t seed 1".to_string(), "t_c ratio gb/lb")]
         );
+    }
+
+    #[test]
+    fn timing_from_another_build_fails_even_when_the_ratio_holds() {
+        let b = baseline_of(&set(), Bands::default());
+        let mut r = set();
+        r[1].build = "release opt-level 3".into();
+        assert_eq!(failing(&b, &r), vec![("timing".to_string(), "same build")]);
+        // A baseline written before builds were recorded cannot vouch for any timing.
+        let mut old = b.clone();
+        old.builds.clear();
+        assert_eq!(
+            failing(&old, &set()),
+            vec![("timing".to_string(), "same build")]
+        );
+        // Without timing ratios the build is not checked.
+        let mut no_timing = b;
+        no_timing.timing_ratios.clear();
+        let mut r = set();
+        r[0].build = "release opt-level 3".into();
+        assert!(failing(&no_timing, &r).is_empty());
     }
 
     #[test]

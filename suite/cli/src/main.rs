@@ -18,6 +18,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// This machine, now, and the binary's commit and build, for a result's provenance.
+fn provenance() -> sim::Provenance {
+    sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"), env!("TUNNELBENCH_BUILD"))
+}
+
 /// tunnelbench: autonomous subterranean exploration benchmarks for aerial robots.
 #[derive(Debug, Parser)]
 #[command(name = "tunnelbench", version, about)]

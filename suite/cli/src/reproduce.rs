@@ -331,7 +331,7 @@ pub fn reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         worlds.push((scenario, world));
     }
     let planners = planners(args)?;
-    let provenance = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
+    let provenance = crate::provenance();
     crate::run::check_budget(args.budget_s)?;
     let config = EpisodeConfig {
         compute_charge: args.compute_charge,

@@ -158,7 +158,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     check_budget(args.budget_s)?;
     let spec = PlannerSpec::load(args.planner, &args.files)?;
     let (mut planner, planner_config, model_hash) = spec.build(seed)?;
-    let provenance = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
+    let provenance = crate::provenance();
     let out = args.out.clone().unwrap_or_else(|| {
         let date = provenance
             .started_utc

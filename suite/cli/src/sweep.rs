@@ -168,7 +168,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<()> {
         }
         worlds.push((scenario, world));
     }
-    let provenance = sim::Provenance::detect(env!("TUNNELBENCH_COMMIT"));
+    let provenance = crate::provenance();
     let out = args.out.clone().unwrap_or_else(|| {
         let date = provenance.started_utc.get(..10).unwrap_or("undated");
         PathBuf::from("results").join(format!("{date}-{}-sweep-{}", provenance.host, spec.name()))

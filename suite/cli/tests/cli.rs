@@ -111,6 +111,7 @@ fn gap_in_the_t_world_explores_without_collision_and_logs() {
     // The commit is the one the binary was built from (recorded by build.rs), not read at
     // run time from whatever the checkout holds.
     assert_eq!(e["provenance"]["commit"], env!("TUNNELBENCH_COMMIT"));
+    assert_eq!(e["provenance"]["build"], env!("TUNNELBENCH_BUILD"));
     assert!(
         e["provenance"]["started_utc"]
             .as_str()

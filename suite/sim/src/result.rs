@@ -165,15 +165,19 @@ pub struct Provenance {
     pub os: String,
     /// tunnelbench version.
     pub version: String,
+    /// How the binary was built: profile, opt-level and rustc wrapper (`unknown` in results
+    /// written before it was recorded). Timings compare only between equal builds.
+    #[serde(default = "unknown")]
+    pub build: String,
     /// UTC time the episode started (RFC 3339).
     pub started_utc: String,
 }
 
 impl Provenance {
     /// The machine and the clock now, with `commit` the code the running binary was built
-    /// from (the binary records it at build time). Reads files only, runs no program, never
-    /// fails: what cannot be read is "unknown".
-    pub fn detect(commit: &str) -> Self {
+    /// from and `build` how (the binary records both at build time). Reads files only, runs
+    /// no program, never fails: what cannot be read is "unknown".
+    pub fn detect(commit: &str, build: &str) -> Self {
         let read = |path: &str| {
             std::fs::read_to_string(path)
                 .ok()
@@ -199,10 +203,15 @@ impl Provenance {
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
             version: env!("CARGO_PKG_VERSION").to_string(),
+            build: build.to_string(),
             started_utc: humantime::format_rfc3339_seconds(std::time::SystemTime::now())
                 .to_string(),
         }
     }
+}
+
+fn unknown() -> String {
+    "unknown".into()
 }
 
 /// The scenario as recorded in a result.
