@@ -1,6 +1,8 @@
 # The runs CI's gate accepts; rewrite with `tunnelbench gate RESULTS --update`.
 commits:
-- e5a29c661c75ddfb8ff4a82114a7fb2fe1e3ea30
+- bbc7f0e8a12d3865e880703962717c59443fc623
+builds:
+- debug opt-level 1, clippy-driver (MIR unoptimised)
 command: >-
   target/debug/tunnelbench gate target/ci-gate --baseline baselines/ci.yaml
   --update
@@ -54,9 +56,9 @@ timing_ratios:
   seed: 2
   slow: gb
   fast: lb
-  ratio: 41.33733885331747
+  ratio: 18.456990574548435
 - scenario: t-junction
   seed: 1
   slow: gb
   fast: lb
-  ratio: 68.06951230903354
+  ratio: 19.399986576968143
