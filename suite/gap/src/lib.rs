@@ -265,6 +265,7 @@ mod tests {
             pose,
             points_body: points,
             max_range_m: 100.0,
+            rays: None,
         })]
     }
 

@@ -262,6 +262,7 @@ mod tests {
             pose: Pose::default(),
             points_body,
             max_range_m: 100.0,
+            rays: None,
         }
     }
 

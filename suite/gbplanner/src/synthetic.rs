@@ -74,6 +74,7 @@ impl TubeWorld {
             pose,
             points_body,
             max_range_m: 100.0,
+            rays: None,
         }
     }
 

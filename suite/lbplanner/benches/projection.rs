@@ -1,7 +1,6 @@
 //! Criterion benches of the policy's hot path: projecting one 28,800-point VLP-16 scan into a
-//! range image (target <= 30 us), and the 3-scan window stack plus the octant choice.
-//! Measured on the 2-core dev VM, idle (2026-12-13): project 208 us, moved scan 309 us,
-//! window + choice 834 us; the target is not met there (see the range_image module docs).
+//! range image by angle and by ray (target <= 30 us), and the 3-scan window stack plus the
+//! octant choice. Figures: BENCHMARKS.md.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::hint::black_box;
@@ -10,22 +9,25 @@ use std::sync::Arc;
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::{DVec3, Vec3};
 use lbplanner::{Projector, RangeImageConfig, Window, choose};
-use planning::{Pose, Scan};
+use planning::{Pose, Scan, ScanRays};
 
 /// A scan from inside a straight tubular tunnel (radius 2.5 m along body x, end walls at
 /// +-40 m): every ray returns, as underground.
 fn tunnel_scan(pose: Pose, stamp_s: f64) -> Scan {
     // VLP-16 ray directions, azimuth-major: 1800 azimuth steps x 16 channels, -15..+15 deg
     // (the bench stays off the simulator; planner crates never depend on it).
-    let dirs = (0..1800).flat_map(|a| {
-        let az = std::f64::consts::TAU * f64::from(a) / 1800.0;
-        (0..16).map(move |ch| {
-            let el = (-15.0 + 2.0 * f64::from(ch)).to_radians();
-            DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()).as_vec3()
+    let dirs: Arc<[Vec3]> = (0..1800)
+        .flat_map(|a| {
+            let az = std::f64::consts::TAU * f64::from(a) / 1800.0;
+            (0..16).map(move |ch| {
+                let el = (-15.0 + 2.0 * f64::from(ch)).to_radians();
+                DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin()).as_vec3()
+            })
         })
-    });
+        .collect();
     let points_body: Vec<Vec3> = dirs
-        .map(|d| {
+        .iter()
+        .map(|&d| {
             let radial = (d.y * d.y + d.z * d.z).sqrt();
             let to_wall = if radial > 0.0 { 2.5 / radial } else { f32::MAX };
             let to_end = if d.x.abs() > 0.0 {
@@ -42,6 +44,10 @@ fn tunnel_scan(pose: Pose, stamp_s: f64) -> Scan {
         pose,
         points_body,
         max_range_m: 100.0,
+        rays: Some(ScanRays {
+            ray_of_point: (0..dirs.len() as u32).collect(),
+            directions_body: dirs,
+        }),
     }
 }
 
@@ -56,6 +62,13 @@ fn projection(c: &mut Criterion) {
     c.bench_function("project_28800_moved", |b| {
         b.iter(|| proj.project_scan(black_box(&scan), black_box(&current)))
     });
+    // The newest scan in a window: binned by its rays (the table is built on the first call).
+    let mut window = Window::new(RangeImageConfig::default()).unwrap();
+    window.push(Arc::new(scan.clone()));
+    let mut out = vec![0f32; 3 * 16 * 90];
+    c.bench_function("project_28800_by_ray", |b| {
+        b.iter(|| window.stack_into(black_box(&Pose::default()), &mut out))
+    });
 }
 
 fn window_and_choice(c: &mut Criterion) {
@@ -68,11 +81,12 @@ fn window_and_choice(c: &mut Criterion) {
     // Fixed stand-in network outputs.
     let scores = [0.9f32, 0.7, 0.1, 0.0, 0.3, 0.0, 0.2, 0.8];
     let offsets = [[0.05f32, -0.02]; 8];
+    // As the policy sees it: the newest scan at the current pose, the two older ones moved.
+    let mut out = vec![0f32; 3 * 16 * 90];
     c.bench_function("window3_stack_and_choice", |b| {
         b.iter(|| {
-            let stack = window.stack(black_box(&current));
-            let choice = choose(black_box(&scores), black_box(&offsets), 0.0, 0.5).unwrap();
-            (stack, choice)
+            window.stack_into(black_box(&current), &mut out);
+            choose(black_box(&scores), black_box(&offsets), 0.0, 0.5).unwrap()
         })
     });
 }

@@ -43,6 +43,7 @@ pub mod model_info;
 pub mod planner;
 pub mod policy;
 pub mod range_image;
+mod ray_table;
 
 pub use choice::{Choice, ChoiceError, choose, is_forward, path_2m};
 pub use labels::{

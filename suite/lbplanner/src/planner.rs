@@ -146,11 +146,7 @@ impl Planner for LbPlanner {
         // The harness hands over the last scans, newest first (its `scans_in_observation`, 3 by
         // default): the window is those, not a second copy kept through `observe`.
         self.window.fill(obs.scans);
-        let images = self.window.stack(&obs.pose);
-        let plane = ROWS * COLS;
-        for (slot, image) in images.iter().enumerate() {
-            self.input[slot * plane..(slot + 1) * plane].copy_from_slice(image.as_slice());
-        }
+        self.window.stack_into(&obs.pose, &mut self.input);
         let t1 = Instant::now();
         let out = self
             .policy

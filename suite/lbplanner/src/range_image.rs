@@ -26,6 +26,7 @@ use planning::{Pose, Scan, wrap_angle};
 use serde::{Deserialize, Serialize};
 
 use crate::fast_atan::{atan_unit_pair, unfold};
+use crate::ray_table::{BY_ANGLE, RayTable};
 
 /// Number of range images the policy stacks (the paper's N_L = 3).
 pub const WINDOW_LEN: usize = 3;
@@ -308,16 +309,20 @@ impl Projector {
 
     /// Projects body-frame points (see the module docs for the method and its accuracy).
     pub fn project(&self, points_body: &[Vec3]) -> RangeImage {
-        self.project_with(points_body, |p| p)
+        self.image(|out| {
+            let mut cells = vec![self.max_range2_m2; out.len() + 1];
+            self.bin_by_angle(points_body, None, &mut cells);
+            self.finish(&cells, out);
+        })
     }
 
     /// Projects a scan expressed in the body frame of `current` (the scan's own pose may differ:
-    /// its points go through `scan.pose.world_from_body`, then `current.body_from_world`).
+    /// its points go through `scan.pose.world_from_body`, then `current.body_from_world`), by
+    /// angle. [`Window`] bins a scan by its rays where it can, to the same image.
     pub fn project_scan(&self, scan: &Scan, current: &Pose) -> RangeImage {
-        match Motion::between(&scan.pose, current) {
-            None => self.project(&scan.points_body),
-            Some(m) => self.project_with(&scan.points_body, |p| m.apply(p)),
-        }
+        self.image(|out| {
+            self.project_into(scan, current, None, &mut Scratch::default(), out);
+        })
     }
 
     /// The cell index (or the trash index `rows * cols`) and squared range of one point.
@@ -361,66 +366,147 @@ impl Projector {
         (small_to_u32(idx), r2)
     }
 
-    fn project_with(&self, points: &[Vec3], xf: impl Fn(Vec3) -> Vec3) -> RangeImage {
-        let n = self.cfg.rows * self.cfg.cols;
-        // One extra trash cell takes dropped points, so binning needs no branch on validity.
-        let mut cells = vec![self.max_range2_m2; n + 1];
+    /// Bins `points` (moved by `motion`, if any) into `cells`: squared range, nearest per cell,
+    /// trash at index `rows * cols`. On x86-64 CPUs with AVX2 the same code runs compiled for
+    /// it (twice the lanes; the same IEEE operations, so the same bits).
+    // The crate's one `unsafe`: calling a function compiled for a CPU feature, after checking
+    // that the CPU has it (the alternative, `-C target-cpu`, would bind the binary to a CPU).
+    #[allow(unsafe_code)]
+    fn bin_by_angle(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the only feature `bin_avx2` is compiled for.
+            unsafe { self.bin_avx2(points, motion, cells) };
+            return;
+        }
+        match motion {
+            None => self.bin_kernel(points, |p| p, cells),
+            Some(m) => self.bin_kernel(points, |p| m.apply(p), cells),
+        }
+    }
+
+    /// [`Self::bin_kernel`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn bin_avx2(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
+        match motion {
+            None => self.bin_kernel(points, |p| p, cells),
+            Some(m) => self.bin_kernel(points, |p| m.apply(p), cells),
+        }
+    }
+
+    #[inline(always)]
+    fn bin_kernel(&self, points: &[Vec3], xf: impl Fn(Vec3) -> Vec3, cells: &mut [f32]) {
         let mut idx = [0u32; BATCH];
         let mut r2 = [0f32; BATCH];
+        let (mut xs, mut ys, mut zs) = ([0f32; BATCH], [0f32; BATCH], [0f32; BATCH]);
         for batch in points.chunks(BATCH) {
-            if batch.len() == BATCH {
-                // Four independent strands per iteration: the kernel is one long dependency
-                // chain (sqrt -> divide -> polynomial -> floor), so interleaving strands lets
-                // the CPU overlap them.
-                let (p01, p23) = batch.split_at(BATCH / 2);
-                let ((p0, p1), (p2, p3)) = (p01.split_at(BATCH / 4), p23.split_at(BATCH / 4));
-                let (i01, i23) = idx.split_at_mut(BATCH / 2);
-                let (i0, i1) = i01.split_at_mut(BATCH / 4);
-                let (i2, i3) = i23.split_at_mut(BATCH / 4);
-                let (d01, d23) = r2.split_at_mut(BATCH / 2);
-                let (d0, d1) = d01.split_at_mut(BATCH / 4);
-                let (d2, d3) = d23.split_at_mut(BATCH / 4);
-                let ps = p0.iter().zip(p1).zip(p2.iter().zip(p3));
-                let is = i0
-                    .iter_mut()
-                    .zip(i1.iter_mut())
-                    .zip(i2.iter_mut().zip(i3.iter_mut()));
-                let ds = d0
-                    .iter_mut()
-                    .zip(d1.iter_mut())
-                    .zip(d2.iter_mut().zip(d3.iter_mut()));
-                for ((((p0, p1), (p2, p3)), ((i0, i1), (i2, i3))), ((d0, d1), (d2, d3))) in
-                    ps.zip(is).zip(ds)
-                {
-                    (*i0, *d0) = self.cell(xf(*p0));
-                    (*i1, *d1) = self.cell(xf(*p1));
-                    (*i2, *d2) = self.cell(xf(*p2));
-                    (*i3, *d3) = self.cell(xf(*p3));
-                }
-            } else {
-                for ((p, i), d) in batch.iter().zip(idx.iter_mut()).zip(r2.iter_mut()) {
-                    (*i, *d) = self.cell(xf(*p));
-                }
+            // Moved points, one coordinate per array: the kernel loop then reads contiguous
+            // lanes and vectorises (selects and float/bit arithmetic only).
+            for (k, p) in batch.iter().enumerate() {
+                let q = xf(*p);
+                (xs[k], ys[k], zs[k]) = (q.x, q.y, q.z);
             }
-            for (&i, &d) in idx.iter().zip(&r2).take(batch.len()) {
+            let n = batch.len();
+            for k in 0..n {
+                (idx[k], r2[k]) = self.cell(Vec3::new(xs[k], ys[k], zs[k]));
+            }
+            for (&i, &d) in idx.iter().zip(&r2).take(n) {
                 if let Some(c) = cells.get_mut(i as usize) {
-                    // Branch-free minimum (a data-dependent branch mispredicts often here);
-                    // NaN ranges never win (the comparison is false).
-                    *c = if d < *c { d } else { *c };
+                    keep_nearer(c, d);
                 }
             }
         }
+    }
+
+    /// Bins the points of a scan taken at the current pose by their rays' cells in `table`;
+    /// the points the table leaves to the angle kernel go through it.
+    fn bin_by_ray(
+        &self,
+        points: &[Vec3],
+        ray_of_point: &[u32],
+        table: &RayTable,
+        cells: &mut [f32],
+        by_angle: &mut Vec<Vec3>,
+    ) {
+        by_angle.clear();
+        let lut = table.cells();
+        for (p, &ray) in points.iter().zip(ray_of_point) {
+            // The kernel's squared range, term for term (the same bits).
+            let r2 = (p.x * p.x + p.y * p.y) + p.z * p.z;
+            let cell = lut.get(ray as usize).copied().unwrap_or(BY_ANGLE);
+            // Below a millimetre the kernel drops a point (its direction is undefined at 0).
+            if cell == BY_ANGLE || !(r2 >= MIN_BY_RAY_R2_M2) {
+                by_angle.push(*p);
+            } else if let Some(c) = cells.get_mut(cell as usize) {
+                keep_nearer(c, r2);
+            }
+        }
+        self.bin_by_angle(by_angle, None, cells);
+    }
+
+    /// Normalised ranges of `cells` (squared, trash last) into `out` (`rows * cols` values).
+    fn finish(&self, cells: &[f32], out: &mut [f32]) {
         let inv = self.inv_max_range;
-        let data = cells[..n]
-            .iter()
-            .map(|&d| (d.sqrt() * inv).min(1.0))
-            .collect();
+        for (o, &d) in out.iter_mut().zip(cells) {
+            *o = (d.sqrt() * inv).min(1.0);
+        }
+    }
+
+    /// Projects `scan` into the body frame of `current`, writing `rows * cols` values to `out`;
+    /// `cells` and `by_angle` are scratch. A scan at the current pose whose rays `table`
+    /// covers is binned by ray index, anything else by angle; the image is the same.
+    fn project_into(
+        &self,
+        scan: &Scan,
+        current: &Pose,
+        table: Option<&RayTable>,
+        scratch: &mut Scratch,
+        out: &mut [f32],
+    ) {
+        let cells = &mut scratch.cells;
+        cells.clear();
+        cells.resize(self.cfg.rows * self.cfg.cols + 1, self.max_range2_m2);
+        let motion = Motion::between(&scan.pose, current);
+        match (&motion, &scan.rays, table) {
+            (None, Some(rays), Some(t)) if t.is_for(&rays.directions_body) => self.bin_by_ray(
+                &scan.points_body,
+                &rays.ray_of_point,
+                t,
+                cells,
+                &mut scratch.by_angle,
+            ),
+            _ => self.bin_by_angle(&scan.points_body, motion.as_ref(), cells),
+        }
+        self.finish(cells, out);
+    }
+
+    fn image(&self, f: impl FnOnce(&mut [f32])) -> RangeImage {
+        let mut data = vec![1.0; self.cfg.rows * self.cfg.cols];
+        f(&mut data);
         RangeImage {
             rows: self.cfg.rows,
             cols: self.cfg.cols,
             data,
         }
     }
+}
+
+/// Squared range below which a point is binned by angle, never by ray (1 mm) [m^2].
+const MIN_BY_RAY_R2_M2: f32 = 1e-6;
+
+/// Keeps the nearer squared range, branch-free (a data-dependent branch mispredicts often
+/// here); NaN ranges never win (the comparison is false).
+#[inline(always)]
+fn keep_nearer(c: &mut f32, d: f32) {
+    *c = if d < *c { d } else { *c };
+}
+
+/// Reused buffers of a projection.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    cells: Vec<f32>,
+    by_angle: Vec<Vec3>,
 }
 
 /// Projects body-frame points with `cfg` (validates it; reuse a [`Projector`] in loops).
@@ -433,6 +519,9 @@ pub fn project(points_body: &[Vec3], cfg: &RangeImageConfig) -> Result<RangeImag
 pub struct Window {
     projector: Projector,
     scans: VecDeque<Arc<Scan>>,
+    /// The cells of the rays of the sensor last seen (built once per sensor).
+    table: Option<RayTable>,
+    scratch: Scratch,
 }
 
 impl Window {
@@ -441,6 +530,8 @@ impl Window {
         Ok(Window {
             projector: Projector::new(cfg)?,
             scans: VecDeque::with_capacity(WINDOW_LEN + 1),
+            table: None,
+            scratch: Scratch::default(),
         })
     }
 
@@ -479,11 +570,51 @@ impl Window {
 
     /// The stacked images, newest first, every scan expressed in `current`'s gravity-aligned
     /// body frame. Slots without a scan yet (first calls of an episode) are empty images.
-    pub fn stack(&self, current: &Pose) -> [RangeImage; WINDOW_LEN] {
-        std::array::from_fn(|i| match self.scans.get(i) {
-            Some(scan) => self.projector.project_scan(scan, current),
-            None => self.projector.empty(),
+    pub fn stack(&mut self, current: &Pose) -> [RangeImage; WINDOW_LEN] {
+        let (rows, cols) = (self.projector.cfg.rows, self.projector.cfg.cols);
+        let mut data = vec![1.0; WINDOW_LEN * rows * cols];
+        self.stack_into(current, &mut data);
+        let mut planes = data.chunks_exact(rows * cols);
+        std::array::from_fn(|_| RangeImage {
+            rows,
+            cols,
+            data: planes.next().map(<[f32]>::to_vec).unwrap_or_default(),
         })
+    }
+
+    /// [`Self::stack`] written into `out` (window-major, then rows, then columns: the
+    /// network's input), without allocating once the window has seen its sensor.
+    ///
+    /// # Panics
+    /// If `out` does not hold `WINDOW_LEN * rows * cols` values.
+    pub fn stack_into(&mut self, current: &Pose, out: &mut [f32]) {
+        let plane = self.projector.cfg.rows * self.projector.cfg.cols;
+        assert_eq!(
+            out.len(),
+            WINDOW_LEN * plane,
+            "stack_into: wrong output length"
+        );
+        if let Some(rays) = self.scans.front().and_then(|s| s.rays.as_ref())
+            && !self
+                .table
+                .as_ref()
+                .is_some_and(|t| t.is_for(&rays.directions_body))
+        {
+            let dirs = Arc::clone(&rays.directions_body);
+            self.table = Some(RayTable::new(dirs, &self.projector.cfg));
+        }
+        for (i, slot) in out.chunks_exact_mut(plane).enumerate() {
+            match self.scans.get(i) {
+                Some(scan) => self.projector.project_into(
+                    scan,
+                    current,
+                    self.table.as_ref(),
+                    &mut self.scratch,
+                    slot,
+                ),
+                None => slot.fill(1.0),
+            }
+        }
     }
 }
 
@@ -655,6 +786,7 @@ mod tests {
                 pose: *pose,
                 points_body: vec![pose.body_from_world(*p).as_vec3()],
                 max_range_m: 100.0,
+                rays: None,
             });
         }
         assert_eq!(w.len(), 3);
@@ -715,6 +847,118 @@ mod tests {
         let img = project(&points, &cfg()).unwrap();
         for (got, want) in img.as_slice().iter().zip(&expect) {
             assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+        }
+    }
+
+    /// VLP-16 rays (1800 azimuth steps x 16 lasers, azimuth-major, as the simulator's).
+    fn vlp16() -> Arc<[Vec3]> {
+        (0..1800)
+            .flat_map(|a| {
+                let az = TAU * f64::from(a) / 1800.0;
+                (0..16).map(move |ch| dir(az, (-15.0 + 2.0 * f64::from(ch)).to_radians()).as_vec3())
+            })
+            .collect()
+    }
+
+    /// A scan of `rays` whose ray `i` returns at `range(i)` (none when it gives `None`).
+    fn scan_of(rays: &Arc<[Vec3]>, pose: Pose, range: impl Fn(usize) -> Option<f32>) -> Scan {
+        let (mut points_body, mut ray_of_point) = (Vec::new(), Vec::new());
+        for (i, d) in rays.iter().enumerate() {
+            if let Some(r) = range(i) {
+                points_body.push(*d * r);
+                ray_of_point.push(i as u32);
+            }
+        }
+        Scan {
+            stamp_s: 0.0,
+            pose,
+            points_body,
+            max_range_m: 100.0,
+            rays: Some(planning::ScanRays {
+                directions_body: Arc::clone(rays),
+                ray_of_point,
+            }),
+        }
+    }
+
+    #[test]
+    fn the_vlp16_table_leaves_only_the_rays_on_column_edges_to_the_kernel() {
+        let t = RayTable::new(vlp16(), &cfg());
+        let by_angle = t.cells().iter().filter(|&&c| c == BY_ANGLE).count();
+        // Every 20th azimuth step (4 deg / 0.2 deg) lies exactly on a column edge.
+        assert_eq!(by_angle, 90 * 16);
+        assert!(t.cells().iter().all(|&c| c == BY_ANGLE || c < 16 * 90));
+    }
+
+    #[test]
+    fn a_window_bins_by_ray_to_the_image_of_the_angle_kernel() {
+        let rays = vlp16();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let pose = Pose::new(DVec3::new(3.0, -2.0, 1.0), 0.4);
+        // Ranges from 0 (a degenerate return) to beyond the maximum, a tenth of rays silent.
+        let ranges: Vec<Option<f32>> = (0..rays.len())
+            .map(|i| match i % 97 {
+                0 => Some(0.0),
+                1 => Some(1e-4),
+                2 => Some(150.0),
+                _ => (next() > 0.1).then(|| 0.3 + 99.0 * next()),
+            })
+            .collect();
+        let scan = Arc::new(scan_of(&rays, pose, |i| ranges[i]));
+        let mut w = Window::new(cfg()).unwrap();
+        w.push(Arc::clone(&scan));
+        let by_ray = w.stack(&pose);
+        let by_angle = Projector::new(cfg()).unwrap().project_scan(&scan, &pose);
+        assert!(by_ray[0].as_slice() == by_angle.as_slice());
+        assert!(by_ray[0].as_slice().iter().filter(|&&v| v < 1.0).count() > 1400);
+        // The table is kept for the same sensor and rebuilt for another one.
+        let first = w.table.as_ref().map(|t| t.cells().as_ptr());
+        w.stack(&pose);
+        assert_eq!(w.table.as_ref().map(|t| t.cells().as_ptr()), first);
+        let other: Arc<[Vec3]> = rays.iter().map(|d| -*d).collect();
+        w.push(Arc::new(scan_of(&other, pose, |i| ranges[i])));
+        w.stack(&pose);
+        assert!(w.table.as_ref().is_some_and(|t| t.is_for(&other)));
+    }
+
+    #[test]
+    fn the_dispatched_kernel_gives_the_portable_kernels_bits() {
+        let proj = Projector::new(cfg()).unwrap();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        let mut points: Vec<Vec3> = (0..3 * BATCH + 11)
+            .map(|_| Vec3::new(next(), next(), 0.3 * next()) * 120.0)
+            .collect();
+        points.extend([
+            Vec3::ZERO,
+            Vec3::NAN,
+            Vec3::INFINITY,
+            Vec3::new(-5.0, 0.0, 0.1),
+        ]);
+        let motion = Motion::between(
+            &Pose::new(DVec3::new(1.0, 2.0, 0.5), 0.3),
+            &Pose::new(DVec3::new(1.4, 2.1, 0.6), 0.25),
+        );
+        for m in [None, motion.as_ref()] {
+            let n = 16 * 90 + 1;
+            let (mut a, mut b) = (vec![1e4f32; n], vec![1e4f32; n]);
+            proj.bin_by_angle(&points, m, &mut a);
+            match m {
+                None => proj.bin_kernel(&points, |p| p, &mut b),
+                Some(m) => proj.bin_kernel(&points, |p| m.apply(p), &mut b),
+            }
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
         }
     }
 
@@ -807,7 +1051,7 @@ mod tests {
                 .iter()
                 .map(|p| scan_pose.body_from_world(cur.world_from_body(p.as_dvec3())).as_vec3())
                 .collect();
-            let scan = Scan { stamp_s: 0.0, pose: scan_pose, points_body: in_scan, max_range_m: 100.0 };
+            let scan = Scan { stamp_s: 0.0, pose: scan_pose, points_body: in_scan, max_range_m: 100.0, rays: None };
             let proj = Projector::new(cfg()).unwrap();
             let a = proj.project_scan(&scan, &cur);
             let b = proj.project(&in_cur);

@@ -64,6 +64,7 @@ fn records_a_run_foxglove_can_read() {
             pose: Pose::new(DVec3::new(1.0, 2.0, 1.5), 0.3),
             points_body: points.clone(),
             max_range_m: 100.0,
+            rays: None,
         };
         rec.scan(&scan).unwrap();
     }

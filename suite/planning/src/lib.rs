@@ -12,4 +12,4 @@ pub mod scan;
 pub use frames::{Pose, Waypoint, wrap_angle};
 pub use planner::{CandidatePath, DebugView, Observation, Plan, PlanError, Planner};
 pub use robot::RobotBox;
-pub use scan::Scan;
+pub use scan::{Scan, ScanRays};

@@ -1,13 +1,15 @@
 //! The simulated LiDAR (VLP-16 / Puck LITE geometry), producing `planning::Scan`s.
 //! Rays are cast against the world mesh; points are returned in the body frame with the pose.
 
+use std::sync::Arc;
+
 use glam::{DVec3, Vec3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use planning::{Pose, Scan};
+use planning::{Pose, Scan, ScanRays};
 
 use crate::world::RayCaster;
 
@@ -60,7 +62,8 @@ pub struct LidarConfigError {
 #[derive(Debug, Clone)]
 pub struct Lidar {
     config: LidarConfig,
-    dirs_body: Vec<Vec3>,
+    /// Shared with every scan's [`ScanRays`], so planners can key caches on it.
+    dirs_body: Arc<[Vec3]>,
     /// Casting order: channel-major (one laser's whole revolution, then the next), so that
     /// consecutive rays are 0.2 deg apart and walk the same BVH nodes.
     cast_order: Vec<u32>,
@@ -114,7 +117,7 @@ impl Lidar {
             .collect();
         Ok(Lidar {
             config,
-            dirs_body,
+            dirs_body: dirs_body.into(),
             cast_order,
         })
     }
@@ -199,19 +202,27 @@ impl Lidar {
         ranges
     }
 
-    /// The scan (returns only, body frame) of a sweep.
+    /// The scan (returns only, body frame) of a sweep, with the ray of each return.
     pub fn scan(&self, ranges: &Ranges, pose: Pose, stamp_s: f64) -> Scan {
-        let points_body = self
-            .dirs_body
-            .iter()
-            .zip(ranges)
-            .filter_map(|(d, r)| r.map(|r| *d * r))
-            .collect();
+        let returns = ranges.iter().filter(|r| r.is_some()).count();
+        let mut points_body = Vec::with_capacity(returns);
+        let mut ray_of_point = Vec::with_capacity(returns);
+        for (i, (d, r)) in self.dirs_body.iter().zip(ranges).enumerate() {
+            if let Some(r) = r {
+                // The law of `ScanRays`: the point is its ray's direction times its range.
+                points_body.push(*d * *r);
+                ray_of_point.push(i as u32);
+            }
+        }
         Scan {
             stamp_s,
             pose,
             points_body,
             max_range_m: self.config.max_range_m as f32,
+            rays: Some(ScanRays {
+                directions_body: Arc::clone(&self.dirs_body),
+                ray_of_point,
+            }),
         }
     }
 }

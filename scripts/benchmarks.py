@@ -1,0 +1,160 @@
+#!/usr/bin/env python3
+"""Runs the suite's criterion benches and writes BENCHMARKS.md from criterion's own output.
+
+    python3 scripts/benchmarks.py            # run every bench below, then write BENCHMARKS.md
+    python3 scripts/benchmarks.py --no-run   # only rewrite it from target/criterion
+
+Each row is criterion's median (`target/criterion/<id>/new/estimates.json`), beside the
+target of issue 12 and the paper's figure where the paper gives one (read from
+paper/table1.yaml). The file names the machine, the commit and the date it was measured on.
+"""
+
+import argparse
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+from datetime import datetime, timezone
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+CRITERION = REPO / "target" / "criterion"
+
+# (bench target, criterion id, what it measures, target [s] or None)
+ROWS = [
+    ("projection", "project_28800", "projection of one 28,800-point scan, by angle", 30e-6),
+    ("projection", "project_28800_moved", "projection of one older (moved) scan, by angle", 30e-6),
+    ("projection", "project_28800_by_ray", "projection of the newest scan, by ray index", 30e-6),
+    ("projection", "window3_stack_and_choice", "3-scan window (newest by ray) + octant choice", None),
+    ("policy", "lb_iteration/tract_via_ort/t-junction", "LB iteration (3 scans -> path), T world", 100e-6),
+    ("policy", "inference/tract_via_ort", "inference, tract through ort", None),
+    ("policy", "inference/tract_direct", "inference, tract's own API", None),
+    ("sensing", "sweep_1thread/mine", "VLP-16 scan, mine world, one thread", 5e-3),
+    ("sensing", "sweep_parallel/mine", "VLP-16 scan, mine world, two threads", None),
+    ("sensing", "coverage_1thread/mine", "coverage of one scan, mine world, one thread", 2e-3),
+    ("integrate", "integrate_scan/fresh_map", "map integration of one scan", 2e-3),
+    ("mpc", "mpc_solve_n20_tracking", "MPC solve, horizon 20, tracking", None),
+    ("gb_mine", "gb_iteration/mine_snapshot", "GB iteration, mine mid-mission snapshot", 30e-3),
+]
+
+# Criterion ids whose paper figure is a planner's t_c (Table I, the paper's laptop).
+PAPER_T_C = {"lb_iteration/tract_via_ort/t-junction": "lb", "gb_iteration/mine_snapshot": "gb"}
+
+
+def run(cmd):
+    print("+", " ".join(cmd), file=sys.stderr)
+    subprocess.run(cmd, cwd=REPO, check=True)
+
+
+def medians():
+    """Every criterion result under target/criterion: full id -> median [s]."""
+    out = {}
+    for bench in CRITERION.rglob("new/benchmark.json"):
+        with open(bench) as f:
+            full_id = json.load(f)["full_id"]
+        with open(bench.parent / "estimates.json") as f:
+            out[full_id] = json.load(f)["median"]["point_estimate"] * 1e-9
+    return out
+
+
+def paper_t_c():
+    """planner -> (min, max) of Table I's simulated t_c [s]."""
+    text = (REPO / "paper" / "table1.yaml").read_text()
+    found = {"lb": [], "gb": []}
+    simulated = True
+    for line in text.splitlines():
+        m = re.match(r"\s*simulated:\s*(\w+)", line)
+        if m:
+            simulated = m.group(1) == "true"
+        m = re.match(r"\s*(lb|gb):\s*\{.*t_c_s:\s*([0-9.]+)", line)
+        if m and simulated:
+            found[m.group(1)].append(float(m.group(2)))
+    return {k: (min(v), max(v)) for k, v in found.items() if v}
+
+
+def fmt(seconds):
+    if seconds is None:
+        return ""
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("us", 1e-6)):
+        if seconds >= scale:
+            return f"{seconds / scale:.3g} {unit}"
+    return f"{seconds / 1e-9:.3g} ns"
+
+
+def machine():
+    cpu = "unknown"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} threads, {platform.system()} {platform.machine()}"
+
+
+def commit():
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True)
+    dirty = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=no", "--", "suite", "Cargo.toml", "Cargo.lock"],
+        cwd=REPO, capture_output=True, text=True,
+    )
+    c = head.stdout.strip() or "unknown"
+    return c + ("-dirty" if dirty.stdout.strip() else "")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--no-run", action="store_true", help="only rewrite BENCHMARKS.md from target/criterion")
+    ap.add_argument("--out", default=str(REPO / "BENCHMARKS.md"))
+    args = ap.parse_args()
+    if not args.no_run:
+        for bench in dict.fromkeys(b for b, *_ in ROWS):
+            run(["cargo", "bench", "--workspace", "--bench", bench, "--", "--warm-up-time", "1", "--measurement-time", "5"])
+    got = medians()
+    paper = paper_t_c()
+    lines = [
+        "# Benchmarks",
+        "",
+        "Criterion medians, one thread unless the row says otherwise, written by",
+        "`python3 scripts/benchmarks.py` (it runs the benches, then reads `target/criterion`).",
+        "Targets are issue 12's; the paper's figures are its Table I planner times on its own",
+        "laptop (an Intel i7-7820HQ, with ROS and a full planner stack around them).",
+        "",
+        f"- machine: {machine()}",
+        f"- commit: {commit()}",
+        f"- measured: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}",
+        "",
+        "| what | criterion id | median | target | met | paper |",
+        "|---|---|---|---|---|---|",
+    ]
+    missing = []
+    for _, cid, what, target in ROWS:
+        m = got.get(cid)
+        if m is None:
+            missing.append(cid)
+        met = "" if target is None or m is None else ("yes" if m <= target else "no")
+        p = paper.get(PAPER_T_C.get(cid, ""))
+        paper_text = f"{fmt(p[0])} - {fmt(p[1])}" if p else ""
+        lines.append(
+            f"| {what} | `{cid}` | {fmt(m) if m is not None else 'not run'} | "
+            f"{'<= ' + fmt(target) if target else ''} | {met} | {paper_text} |"
+        )
+    ratio = [got.get("inference/tract_via_ort"), got.get("inference/tract_direct")]
+    if all(ratio):
+        lines += ["", f"tract through `ort` / tract's own API: {ratio[0] / ratio[1]:.2f}x (target <= 1.1x)."]
+    if missing:
+        lines += ["", "Not measured in this run: " + ", ".join(f"`{m}`" for m in missing) + "."]
+    text = "\n".join(lines) + "\n"
+    out = Path(args.out)
+    with tempfile.NamedTemporaryFile("w", dir=out.parent, delete=False, suffix=".tmp") as f:
+        f.write(text)
+    os.replace(f.name, out)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

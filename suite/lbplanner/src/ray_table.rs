@@ -1,0 +1,123 @@
+//! The range-image cell of each ray of a sensor, so that a scan naming its rays is binned by
+//! index, with no trigonometry per point; rays within a hair of a cell edge stay with the kernel.
+
+use std::f64::consts::{PI, TAU};
+use std::sync::Arc;
+
+use glam::Vec3;
+use planning::wrap_angle;
+
+use crate::range_image::RangeImageConfig;
+
+/// Marks a ray the angle kernel must bin (it lies within [`EDGE_MARGIN_RAD`] of a cell edge).
+pub(crate) const BY_ANGLE: u32 = u32::MAX;
+
+/// How far from every cell edge a ray must lie to be binned by index [rad]: ten times the
+/// kernel's arctangent error (1e-5 rad), far above the f32 rounding of a point on the ray
+/// (~1e-7 rad), so the kernel and the table agree on every ray the table bins.
+pub(crate) const EDGE_MARGIN_RAD: f64 = 1e-4;
+
+/// Per ray of one sensor: its cell `row * cols + col`, the trash index `rows * cols` (outside
+/// the vertical field of view), or [`BY_ANGLE`].
+#[derive(Debug, Clone)]
+pub(crate) struct RayTable {
+    directions: Arc<[Vec3]>,
+    cells: Vec<u32>,
+}
+
+/// Distance from `u` to the nearest integer.
+fn to_integer(u: f64) -> f64 {
+    (u - u.round()).abs()
+}
+
+impl RayTable {
+    /// The table of `directions` (unit rays, body frame) in the geometry `cfg`.
+    pub(crate) fn new(directions: Arc<[Vec3]>, cfg: &RangeImageConfig) -> Self {
+        let trash = (cfg.rows * cfg.cols) as u32;
+        let width_rad = cfg.column_width_rad();
+        let spacing_rad = cfg.row_spacing_rad();
+        let el_min_rad = cfg.elevation_min_deg.to_radians();
+        let cells = directions
+            .iter()
+            .map(|d| {
+                let d = d.as_dvec3();
+                let rho = d.x.hypot(d.y);
+                if !(d.is_finite() && rho > 0.0) {
+                    return BY_ANGLE;
+                }
+                let u_col = (wrap_angle(d.y.atan2(d.x)) + PI) / TAU * cfg.cols as f64;
+                let u_row = (d.z.atan2(rho) - el_min_rad) / spacing_rad + 0.5;
+                // An azimuth error of e moves the point rho * e sideways: the margin is in
+                // arc length on the unit sphere, so rays near the poles go to the kernel.
+                let col_clear = to_integer(u_col) * width_rad * rho >= EDGE_MARGIN_RAD;
+                let row_clear = to_integer(u_row) * spacing_rad >= EDGE_MARGIN_RAD;
+                if !(col_clear && row_clear) {
+                    return BY_ANGLE;
+                }
+                if !(u_row >= 0.0 && u_row < cfg.rows as f64) {
+                    return trash;
+                }
+                let col = (u_col.floor() as usize) % cfg.cols;
+                (u_row.floor() as usize * cfg.cols + col) as u32
+            })
+            .collect();
+        RayTable { directions, cells }
+    }
+
+    /// True when this is the table of that very ray set (the same shared allocation).
+    pub(crate) fn is_for(&self, directions: &Arc<[Vec3]>) -> bool {
+        Arc::ptr_eq(&self.directions, directions)
+    }
+
+    /// The cells, indexed by ray.
+    pub(crate) fn cells(&self) -> &[u32] {
+        &self.cells
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir(az_deg: f64, el_deg: f64) -> Vec3 {
+        let (a, e) = (az_deg.to_radians(), el_deg.to_radians());
+        glam::DVec3::new(e.cos() * a.cos(), e.cos() * a.sin(), e.sin()).as_vec3()
+    }
+
+    #[test]
+    fn rays_on_or_near_edges_go_to_the_kernel_and_the_rest_to_their_cell() {
+        let cfg = RangeImageConfig::default();
+        let dirs: Arc<[Vec3]> = vec![
+            // On a column edge (azimuth 0 is column 45's left edge), and 0.003 deg off it.
+            dir(0.0, 1.0),
+            dir(0.003, 1.0),
+            // Well inside column 45, rows 8 (+1 deg) and 0 (-15 deg).
+            dir(2.0, 1.0),
+            dir(2.0, -15.0),
+            // On the edge between rows 7 and 8 (0 deg), and far outside the field of view.
+            dir(2.0, 0.0),
+            dir(2.0, -41.0),
+            // Straight up (no azimuth) and a zero vector.
+            Vec3::Z,
+            Vec3::ZERO,
+        ]
+        .into();
+        let t = RayTable::new(Arc::clone(&dirs), &cfg);
+        assert!(t.is_for(&dirs));
+        assert!(!t.is_for(&Arc::from(dirs.to_vec())));
+        let trash = 16 * 90;
+        assert_eq!(
+            t.cells(),
+            &[
+                BY_ANGLE,
+                BY_ANGLE,
+                8 * 90 + 45,
+                45,
+                BY_ANGLE,
+                trash,
+                BY_ANGLE,
+                BY_ANGLE
+            ]
+        );
+    }
+}
