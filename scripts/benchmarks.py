@@ -4,6 +4,9 @@
     python3 scripts/benchmarks.py            # run every bench below, then write BENCHMARKS.md
     python3 scripts/benchmarks.py --no-run   # only rewrite it from target/criterion
 
+Before/after: run it on the old commit's checkout with `--repo OLD --json before.json
+--out /dev/null`, then here with `--before before.json` (a column of the old figures).
+
 Each row is criterion's median (`target/criterion/<id>/new/estimates.json`), beside the
 target of issue 12 and the paper's figure where the paper gives one (read from
 paper/table1.yaml). The file names the machine, the commit and the date it was measured on.
@@ -17,11 +20,11 @@ import re
 import subprocess
 import sys
 import tempfile
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-CRITERION = REPO / "target" / "criterion"
 
 # (bench target, criterion id, what it measures, target [s] or None)
 ROWS = [
@@ -38,21 +41,25 @@ ROWS = [
     ("integrate", "integrate_scan/fresh_map", "map integration of one scan", 2e-3),
     ("mpc", "mpc_solve_n20_tracking", "MPC solve, horizon 20, tracking", None),
     ("gb_mine", "gb_iteration/mine_snapshot", "GB iteration, mine mid-mission snapshot", 30e-3),
+    ("gb_mine", "gb_iteration/square_first_round", "GB iteration, square, first round (one scan mapped)", 150e-3),
 ]
 
 # Criterion ids whose paper figure is a planner's t_c (Table I, the paper's laptop).
 PAPER_T_C = {"lb_iteration/tract_via_ort/t-junction": "lb", "gb_iteration/mine_snapshot": "gb"}
 
 
-def run(cmd):
+def run(cmd, repo):
     print("+", " ".join(cmd), file=sys.stderr)
-    subprocess.run(cmd, cwd=REPO, check=True)
+    subprocess.run(cmd, cwd=repo, check=True)
 
 
-def medians():
-    """Every criterion result under target/criterion: full id -> median [s]."""
+def medians(criterion, since):
+    """Every criterion result under `criterion` written at or after `since` (a Unix time; the
+    folder keeps results of benches that no longer exist): full id -> median [s]."""
     out = {}
-    for bench in CRITERION.rglob("new/benchmark.json"):
+    for bench in criterion.rglob("new/benchmark.json"):
+        if bench.stat().st_mtime < since:
+            continue
         with open(bench) as f:
             full_id = json.load(f)["full_id"]
         with open(bench.parent / "estimates.json") as f:
@@ -96,11 +103,11 @@ def machine():
     return f"{cpu}, {os.cpu_count()} threads, {platform.system()} {platform.machine()}"
 
 
-def commit():
-    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True)
+def commit(repo):
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True)
     dirty = subprocess.run(
         ["git", "status", "--porcelain", "--untracked-files=no", "--", "suite", "Cargo.toml", "Cargo.lock"],
-        cwd=REPO, capture_output=True, text=True,
+        cwd=repo, capture_output=True, text=True,
     )
     c = head.stdout.strip() or "unknown"
     return c + ("-dirty" if dirty.stdout.strip() else "")
@@ -110,11 +117,26 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--no-run", action="store_true", help="only rewrite BENCHMARKS.md from target/criterion")
     ap.add_argument("--out", default=str(REPO / "BENCHMARKS.md"))
+    ap.add_argument("--repo", default=str(REPO), help="the checkout to bench (default: this one)")
+    ap.add_argument("--json", help="also write the medians, commit and machine to this JSON file")
+    ap.add_argument("--before", help="a --json file of an earlier run: shown as a 'before' column")
+    ap.add_argument("--since", type=float, default=0.0,
+                    help="with --no-run: ignore criterion results older than this Unix time")
     args = ap.parse_args()
+    since = args.since if args.no_run else time.time()
+    repo = Path(args.repo).resolve()
+    target = Path(os.environ.get("CARGO_TARGET_DIR", repo / "target"))
     if not args.no_run:
         for bench in dict.fromkeys(b for b, *_ in ROWS):
-            run(["cargo", "bench", "--workspace", "--bench", bench, "--", "--warm-up-time", "1", "--measurement-time", "5"])
-    got = medians()
+            run(["cargo", "bench", "--workspace", "--bench", bench, "--", "--warm-up-time", "1", "--measurement-time", "5"], repo)
+    got = medians(target / "criterion", since)
+    measured_at = commit(repo)
+    if args.json:
+        write_atomic(Path(args.json), json.dumps({"commit": measured_at, "machine": machine(), "medians_s": got}, indent=1) + "\n")
+    before = None
+    if args.before:
+        with open(args.before) as f:
+            before = json.load(f)
     paper = paper_t_c()
     lines = [
         "# Benchmarks",
@@ -125,12 +147,14 @@ def main():
         "laptop (an Intel i7-7820HQ, with ROS and a full planner stack around them).",
         "",
         f"- machine: {machine()}",
-        f"- commit: {commit()}",
+        f"- commit: {measured_at}",
         f"- measured: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}",
         "",
-        "| what | criterion id | median | target | met | paper |",
-        "|---|---|---|---|---|---|",
     ]
+    if before:
+        lines.insert(-1, f"- before: commit {before['commit']}, same machine ({before['machine']})")
+    head = "| what | criterion id |" + (" before |" if before else "") + " median | target | met | paper |"
+    lines += [head, "|" + "---|" * (head.count("|") - 1)]
     missing = []
     for _, cid, what, target in ROWS:
         m = got.get(cid)
@@ -139,8 +163,12 @@ def main():
         met = "" if target is None or m is None else ("yes" if m <= target else "no")
         p = paper.get(PAPER_T_C.get(cid, ""))
         paper_text = f"{fmt(p[0])} - {fmt(p[1])}" if p else ""
+        was = ""
+        if before:
+            b = before["medians_s"].get(cid)
+            was = f" {fmt(b) if b is not None else 'not run'} |"
         lines.append(
-            f"| {what} | `{cid}` | {fmt(m) if m is not None else 'not run'} | "
+            f"| {what} | `{cid}` |{was} {fmt(m) if m is not None else 'not run'} | "
             f"{'<= ' + fmt(target) if target else ''} | {met} | {paper_text} |"
         )
     ratio = [got.get("inference/tract_via_ort"), got.get("inference/tract_direct")]
@@ -149,11 +177,17 @@ def main():
     if missing:
         lines += ["", "Not measured in this run: " + ", ".join(f"`{m}`" for m in missing) + "."]
     text = "\n".join(lines) + "\n"
-    out = Path(args.out)
-    with tempfile.NamedTemporaryFile("w", dir=out.parent, delete=False, suffix=".tmp") as f:
-        f.write(text)
-    os.replace(f.name, out)
+    if args.out != "/dev/null":
+        write_atomic(Path(args.out), text)
     print(text)
+
+
+def write_atomic(path, text):
+    """Writes `text` to `path` whole or not at all (a temporary file, then a rename)."""
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as f:
+        f.write(text)
+    os.chmod(f.name, 0o644)
+    os.replace(f.name, path)
 
 
 if __name__ == "__main__":

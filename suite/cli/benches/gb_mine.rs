@@ -1,5 +1,7 @@
-//! Criterion bench of one GB iteration on a mid-mission snapshot of the mine world: the expert
-//! flies the mine for `SNAPSHOT_MISSION_S`, then `plan()` is timed from clones of that state.
+//! Criterion benches of one GB iteration: on a mid-mission snapshot of the mine world (the
+//! expert flies the mine for `SNAPSHOT_MISSION_S`, then `plan()` is timed from clones of that
+//! state), and the first round of a mission in the square circuit (one scan in the map: the
+//! slowest round of the eval runs, since almost every sample of the local box is unknown).
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::path::PathBuf;
@@ -64,9 +66,46 @@ fn gb_mine(c: &mut Criterion) {
     });
 }
 
+fn gb_first_round(c: &mut Criterion) {
+    let file =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/eval/square-circuit.yaml");
+    let scenario = scenario::load(&file).unwrap();
+    let world = world::World::from_scenario(&scenario, &world::RobotBox::default()).unwrap();
+    let pose = planning::Pose::new(
+        glam::DVec3::from(scenario.start.position_m),
+        scenario.start.yaw_rad,
+    );
+    let lidar = world::Lidar::new(world::LidarConfig::default()).unwrap();
+    let scan = Arc::new(lidar.scan(&lidar.sweep(&world, &pose, 0, false), pose, 0.0));
+    let mut planner =
+        gbplanner::GbPlanner::new(gbplanner::GbConfig::default(), scenario.seed).unwrap();
+    planner.observe(&scan);
+    let scans = vec![scan];
+    let obs = Observation {
+        time_s: 0.0,
+        pose,
+        velocity_m_s: glam::DVec3::ZERO,
+        scans: &scans,
+    };
+    let mut probe = planner.clone();
+    let plan = probe.plan(&obs).unwrap();
+    eprintln!(
+        "first round: {:?}, {} candidates",
+        plan.stats,
+        plan.candidates.len()
+    );
+    c.bench_function("gb_iteration/square_first_round", |b| {
+        b.iter_batched(
+            || planner.clone(),
+            |mut p| p.plan(&obs).unwrap(),
+            BatchSize::LargeInput,
+        );
+    });
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20);
-    targets = gb_mine
+    targets = gb_mine, gb_first_round
 }
 criterion_main!(benches);

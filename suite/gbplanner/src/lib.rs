@@ -243,7 +243,9 @@ impl GbPlanner {
         let mut rng = self.rng(build);
         let (graph, stats) = rrg::build_rrg(space, root, half, c, &mut rng);
         t.graph_build_s += t0.elapsed().as_secs_f64();
-        t.collision_checks_s += stats.collision_s;
+        t.sampling_loops += stats.loops;
+        t.sample_checks += stats.sample_checks;
+        t.edge_checks += stats.edge_checks;
         t.graph_builds += 1;
         if graph.len() <= 1 {
             return LocalRound {

@@ -15,7 +15,6 @@
 //! (gbplanner1's uniform box is the case `local_slope_deg = 0`; see the config field).
 
 use std::cell::Cell;
-use std::time::{Duration, Instant};
 
 use glam::Vec3;
 use rand::RngExt;
@@ -34,33 +33,25 @@ pub struct BuildStats {
     pub sample_checks: usize,
     /// Swept-box checks on edges.
     pub edge_checks: usize,
-    /// Wall time inside collision checks [s] (diagnostics only).
-    pub collision_s: f64,
 }
 
-/// Wraps a `FreeSpace`, counting checks and the time spent in them.
-struct Timed<'a, F: FreeSpace> {
+/// Wraps a `FreeSpace`, counting checks. (Not timing them: two clock reads per check cost
+/// more than a sample's box check, and an empty map's build makes millions of them.)
+struct Counted<'a, F: FreeSpace> {
     inner: &'a F,
     boxes: Cell<usize>,
     segments: Cell<usize>,
-    time: Cell<Duration>,
 }
 
-impl<F: FreeSpace> Timed<'_, F> {
+impl<F: FreeSpace> Counted<'_, F> {
     fn box_free(&self, c: Vec3, h: Vec3) -> bool {
-        let t = Instant::now();
-        let r = self.inner.box_free(c, h);
-        self.time.set(self.time.get() + t.elapsed());
         self.boxes.set(self.boxes.get() + 1);
-        r
+        self.inner.box_free(c, h)
     }
 
     fn segment_free(&self, a: Vec3, b: Vec3, h: Vec3) -> bool {
-        let t = Instant::now();
-        let r = self.inner.segment_free(a, b, h);
-        self.time.set(self.time.get() + t.elapsed());
         self.segments.set(self.segments.get() + 1);
-        r
+        self.inner.segment_free(a, b, h)
     }
 }
 
@@ -73,11 +64,10 @@ pub fn build_rrg<F: FreeSpace>(
     c: &GbConfig,
     rng: &mut ChaCha8Rng,
 ) -> (Graph, BuildStats) {
-    let space = Timed {
+    let space = Counted {
         inner: space,
         boxes: Cell::new(0),
         segments: Cell::new(0),
-        time: Cell::new(Duration::ZERO),
     };
     let half = Vec3::from_array(c.local_half_extents_m);
     let rise = c.slope_rise_per_m();
@@ -144,7 +134,6 @@ pub fn build_rrg<F: FreeSpace>(
         loops,
         sample_checks: space.boxes.get(),
         edge_checks: space.segments.get(),
-        collision_s: space.time.get().as_secs_f64(),
     };
     (graph, stats)
 }

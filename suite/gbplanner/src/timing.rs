@@ -14,8 +14,12 @@ pub struct IterationTiming {
     pub snapshot_s: f64,
     /// Graph building, collision checks included [s].
     pub graph_build_s: f64,
-    /// Time inside box and swept-box checks [s].
-    pub collision_checks_s: f64,
+    /// Sampling loops of this round's graph builds.
+    pub sampling_loops: usize,
+    /// Box checks on samples in those builds.
+    pub sample_checks: usize,
+    /// Swept-box checks on edges in those builds.
+    pub edge_checks: usize,
     /// Volumetric gain of local vertices [s].
     pub gain_s: f64,
     /// Dijkstra and path scoring [s].
@@ -58,7 +62,9 @@ impl IterationTiming {
         [
             ("snapshot_s", self.snapshot_s),
             ("graph_build_s", self.graph_build_s),
-            ("collision_checks_s", self.collision_checks_s),
+            ("sampling_loops", self.sampling_loops as f64),
+            ("sample_checks", self.sample_checks as f64),
+            ("edge_checks", self.edge_checks as f64),
             ("gain_s", self.gain_s),
             ("scoring_s", self.scoring_s),
             ("global_s", self.global_s),

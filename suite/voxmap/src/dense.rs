@@ -23,6 +23,10 @@ pub struct DenseGrid {
     /// Blocked (not free) voxels in `[0, x) x [0, y) x [0, z)`, at
     /// `(z * (dims.y + 1) + y) * (dims.x + 1) + x`.
     sat: Vec<u32>,
+    /// The bounding box of the free voxels, `[lo, hi)` relative to `origin` (empty when none):
+    /// a box reaching outside it holds a voxel that is not free.
+    free_lo: IVec3,
+    free_hi: IVec3,
 }
 
 impl DenseGrid {
@@ -62,12 +66,15 @@ impl DenseGrid {
             }
         }
         let sat = summed_area(&codes, nx, ny, nz);
+        let (free_lo, free_hi) = free_bounds(&codes, nx, ny);
         DenseGrid {
             voxel_m,
             origin: lo,
             dims,
             codes,
             sat,
+            free_lo,
+            free_hi,
         }
     }
 
@@ -137,7 +144,15 @@ impl DenseGrid {
         let half = half_extents.abs();
         let lo = self.voxel_of(center - half) - self.origin;
         let hi = self.voxel_of(center + half) - self.origin + IVec3::ONE;
-        if !(lo.cmpge(IVec3::ZERO).all() && hi.cmple(self.dims).all()) {
+        // Two exact shortcuts before the eight table lookups (most samples of a sparse map
+        // end here): the box must lie inside the free voxels' bounding box (which lies inside
+        // the region), and the voxel of its centre must be free.
+        if !(lo.cmpge(self.free_lo).all() && hi.cmple(self.free_hi).all()) {
+            return false;
+        }
+        let c = self.voxel_of(center) - self.origin;
+        let (nx, ny) = (self.dims.x as usize, self.dims.y as usize);
+        if self.codes[(c.z as usize * ny + c.y as usize) * nx + c.x as usize] != FREE {
             return false;
         }
         let (x0, y0, z0) = (lo.x as usize, lo.y as usize, lo.z as usize);
@@ -168,6 +183,28 @@ impl DenseGrid {
 }
 
 /// The summed-area table of voxels that are not free, with a zero plane in front of each axis.
+/// `[lo, hi)` of the free voxels of `codes` (x fastest, rows of `nx`, planes of `ny` rows);
+/// `lo == hi == 0` when none is free.
+fn free_bounds(codes: &[u8], nx: usize, ny: usize) -> (IVec3, IVec3) {
+    let (mut lo, mut hi) = (IVec3::MAX, IVec3::MIN);
+    for (row_index, row) in codes.chunks_exact(nx.max(1)).enumerate() {
+        let (Some(first), Some(last)) = (
+            row.iter().position(|&c| c == FREE),
+            row.iter().rposition(|&c| c == FREE),
+        ) else {
+            continue;
+        };
+        let (y, z) = ((row_index % ny) as i32, (row_index / ny) as i32);
+        lo = lo.min(IVec3::new(first as i32, y, z));
+        hi = hi.max(IVec3::new(last as i32, y, z) + IVec3::ONE);
+    }
+    if lo.x > hi.x {
+        (IVec3::ZERO, IVec3::ZERO)
+    } else {
+        (lo, hi)
+    }
+}
+
 fn summed_area(codes: &[u8], nx: usize, ny: usize, nz: usize) -> Vec<u32> {
     let (sx, sy) = (nx + 1, ny + 1);
     let mut sat = vec![0u32; sx * sy * (nz + 1)];
