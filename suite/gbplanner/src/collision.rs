@@ -16,6 +16,12 @@ pub trait FreeSpace {
     /// True if the box is free at every point of the segment `a`-`b` (sampled at most half a
     /// voxel apart, both ends included).
     fn segment_free(&self, a: Vec3, b: Vec3, half_extents: Vec3) -> bool;
+
+    /// False only when no box centred at `(x, y, any z)` can be free (a cheap exact reject
+    /// before a sample's z is computed). Default: always possible.
+    fn column_may_be_free(&self, _x: f32, _y: f32, _half_extents: Vec3) -> bool {
+        true
+    }
 }
 
 /// What one voxel of the snapshot is, for collision purposes.
@@ -138,6 +144,10 @@ impl FreeSpace for voxmap::DenseGrid {
 
     fn segment_free(&self, a: Vec3, b: Vec3, half_extents: Vec3) -> bool {
         voxmap::DenseGrid::segment_free(self, a, b, half_extents)
+    }
+
+    fn column_may_be_free(&self, x: f32, y: f32, half_extents: Vec3) -> bool {
+        voxmap::DenseGrid::column_may_be_free(self, x, y, half_extents)
     }
 }
 

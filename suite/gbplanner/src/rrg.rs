@@ -89,6 +89,14 @@ pub fn build_rrg<F: FreeSpace>(
         for _ in 0..c.sample_attempts_per_loop {
             let x = rng.random_range(lo.x..=hi.x);
             let y = rng.random_range(lo.y..=hi.y);
+            if !space.inner.column_may_be_free(x, y, box_half_m) {
+                // No z makes this sample free: take the z draw's one u32 (what an inclusive
+                // f32 `random_range` takes) and skip its wedge arithmetic and box check, so
+                // the stream and every decision stay those of the full check.
+                let _: u32 = rng.random();
+                space.boxes.set(space.boxes.get() + 1);
+                continue;
+            }
             let hz = half.z + rise * (x - root.x).hypot(y - root.y);
             let s = Vec3::new(x, y, rng.random_range(root.z - hz..=root.z + hz));
             if space.box_free(s, box_half_m) {
@@ -196,6 +204,68 @@ mod tests {
         };
         assert_eq!(run(3).positions(), run(3).positions());
         assert_ne!(run(3).positions(), run(4).positions());
+    }
+
+    /// A `FreeSpace` without the column shortcut: every sample gets its full box check.
+    struct NoColumn<'a>(&'a voxmap::DenseGrid);
+
+    impl FreeSpace for NoColumn<'_> {
+        fn box_free(&self, c: Vec3, h: Vec3) -> bool {
+            self.0.box_free(c, h)
+        }
+        fn segment_free(&self, a: Vec3, b: Vec3, h: Vec3) -> bool {
+            self.0.segment_free(a, b, h)
+        }
+    }
+
+    #[test]
+    fn the_column_shortcut_leaves_the_graph_and_the_stream_unchanged() {
+        // One sweep of a tube mapped: most of the local box is unknown, as at a mission's start.
+        let world = crate::synthetic::TubeWorld {
+            segments: vec![(Vec3::ZERO, Vec3::new(40.0, 0.0, 0.0))],
+            radius_m: 2.5,
+        };
+        // Sweeps along the first 8 m: the tube is mapped there, unknown beyond its walls.
+        let mut map = voxmap::VoxelMap::new(voxmap::MapConfig::default()).unwrap();
+        for pose in world.poses_along(0, 0.5).into_iter().take(16) {
+            let at = pose.position_m.as_vec3();
+            let scan = world.sweep(pose, 1800, 0.0);
+            let points: Vec<Vec3> = scan.points_body.iter().map(|p| *p + at).collect();
+            map.integrate(at, &points);
+        }
+        let origin = Vec3::new(4.0, 0.0, 0.0);
+        let dense = map.dense(
+            origin - Vec3::new(16.0, 16.0, 6.0),
+            origin + Vec3::new(16.0, 16.0, 6.0),
+        );
+        let c = GbConfig {
+            max_sampling_loops: 300,
+            ..GbConfig::default()
+        };
+        let h = Vec3::new(0.5, 0.5, 0.25);
+        for seed in 0..4 {
+            let mut a = ChaCha8Rng::seed_from_u64(seed);
+            let mut b = ChaCha8Rng::seed_from_u64(seed);
+            let (ga, sa) = build_rrg(&dense, origin, h, &c, &mut a);
+            let (gb, sb) = build_rrg(&NoColumn(&dense), origin, h, &c, &mut b);
+            assert!(ga.len() > 5, "seed {seed}: {} vertices", ga.len());
+            assert_eq!(ga.positions(), gb.positions(), "seed {seed}");
+            assert_eq!(ga.edge_count(), gb.edge_count());
+            assert_eq!(sa, sb);
+            // Both streams stand at the same place afterwards.
+            assert_eq!(a.random::<u64>(), b.random::<u64>());
+        }
+    }
+
+    #[test]
+    fn an_inclusive_f32_range_takes_one_u32() {
+        for (lo, hi) in [(-15.0f32, 15.0), (0.0, 1e-3), (2.0, 2.0), (-1e6, 3.0)] {
+            let mut a = ChaCha8Rng::seed_from_u64(9);
+            let mut b = a.clone();
+            let _ = a.random_range(lo..=hi);
+            let _: u32 = b.random();
+            assert_eq!(a.random::<u64>(), b.random::<u64>(), "{lo}..={hi}");
+        }
     }
 
     #[test]

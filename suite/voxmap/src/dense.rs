@@ -65,8 +65,7 @@ impl DenseGrid {
                 }
             }
         }
-        let sat = summed_area(&codes, nx, ny, nz);
-        let (free_lo, free_hi) = free_bounds(&codes, nx, ny);
+        let (sat, (free_lo, free_hi)) = summed_area(&codes, nx, ny, nz);
         DenseGrid {
             voxel_m,
             origin: lo,
@@ -168,6 +167,23 @@ impl DenseGrid {
         blocked == 0
     }
 
+    /// False when no box of `half_extents` [m] centred at `(x, y, z)`, for any `z`, can be
+    /// free: its x or y voxel range leaves the free voxels' bounding box. The same arithmetic
+    /// as [`DenseGrid::box_free`], so `box_free(c, h)` implies `column_may_be_free(c.x, c.y, h)`
+    /// (a sampler can skip the z of a sample this rejects).
+    pub fn column_may_be_free(&self, x: f32, y: f32, half_extents: Vec3) -> bool {
+        let half = half_extents.abs();
+        let v = self.voxel_m;
+        // In world voxel indices (exact in f32 below 2^24). For an integer n, `floor(a) >= n`
+        // is `a >= n` and `floor(b) + 1 <= n` is `b < n`: box_free's voxel bounds, no floor.
+        let lo = (self.origin + self.free_lo).as_vec3();
+        let hi = (self.origin + self.free_hi).as_vec3();
+        (x - half.x) / v >= lo.x
+            && (y - half.y) / v >= lo.y
+            && (x + half.x) / v < hi.x
+            && (y + half.y) / v < hi.y
+    }
+
     /// Is the box of `half_extents` [m] swept from `a` to `b` free? Checked with
     /// [`DenseGrid::box_free`] at `a`, `b` and evenly spaced points between them at most half
     /// a voxel apart (`ceil(|b - a| / (voxel_m / 2))` steps), so a voxel the continuous sweep
@@ -183,33 +199,14 @@ impl DenseGrid {
 }
 
 /// The summed-area table of voxels that are not free, with a zero plane in front of each axis.
-/// `[lo, hi)` of the free voxels of `codes` (x fastest, rows of `nx`, planes of `ny` rows);
-/// `lo == hi == 0` when none is free.
-fn free_bounds(codes: &[u8], nx: usize, ny: usize) -> (IVec3, IVec3) {
-    let (mut lo, mut hi) = (IVec3::MAX, IVec3::MIN);
-    for (row_index, row) in codes.chunks_exact(nx.max(1)).enumerate() {
-        let (Some(first), Some(last)) = (
-            row.iter().position(|&c| c == FREE),
-            row.iter().rposition(|&c| c == FREE),
-        ) else {
-            continue;
-        };
-        let (y, z) = ((row_index % ny) as i32, (row_index / ny) as i32);
-        lo = lo.min(IVec3::new(first as i32, y, z));
-        hi = hi.max(IVec3::new(last as i32, y, z) + IVec3::ONE);
-    }
-    if lo.x > hi.x {
-        (IVec3::ZERO, IVec3::ZERO)
-    } else {
-        (lo, hi)
-    }
-}
-
-fn summed_area(codes: &[u8], nx: usize, ny: usize, nz: usize) -> Vec<u32> {
+/// The summed-area table of blocked voxels of `codes` (x fastest, rows of `nx`, planes of `ny`
+/// rows), and `[lo, hi)` of its free voxels (`lo == hi == 0` when none is free).
+fn summed_area(codes: &[u8], nx: usize, ny: usize, nz: usize) -> (Vec<u32>, (IVec3, IVec3)) {
     let (sx, sy) = (nx + 1, ny + 1);
     let mut sat = vec![0u32; sx * sy * (nz + 1)];
+    let (mut lo, mut hi) = (IVec3::MAX, IVec3::MIN);
     if codes.is_empty() {
-        return sat;
+        return (sat, (IVec3::ZERO, IVec3::ZERO));
     }
     for z in 0..nz {
         for y in 0..ny {
@@ -225,9 +222,22 @@ fn summed_area(codes: &[u8], nx: usize, ny: usize, nz: usize) -> Vec<u32> {
                 sat[out + x + 1] =
                     run + sat[below + x + 1] + sat[behind + x + 1] - sat[corner + x + 1];
             }
+            // A row with a free voxel widens the free bounds (most rows of a sparse map have
+            // none, and its blocked count says so without a second look).
+            if (run as usize) < nx {
+                let first = row.iter().position(|&c| c == FREE).unwrap_or(0);
+                let last = row.iter().rposition(|&c| c == FREE).unwrap_or(0);
+                lo = lo.min(IVec3::new(first as i32, y as i32, z as i32));
+                hi = hi.max(IVec3::new(last as i32 + 1, y as i32 + 1, z as i32 + 1));
+            }
         }
     }
-    sat
+    let bounds = if lo.x > hi.x {
+        (IVec3::ZERO, IVec3::ZERO)
+    } else {
+        (lo, hi)
+    };
+    (sat, bounds)
 }
 
 #[cfg(test)]
@@ -309,6 +319,8 @@ mod tests {
                 let bf = m.box_free(a, small);
                 free_boxes += usize::from(bf);
                 prop_assert_eq!(d.box_free(a, small), bf, "box at {:?} half {:?}", a, small);
+                // The column test never rejects a free box.
+                prop_assert!(!bf || d.column_may_be_free(a.x, a.y, small));
                 prop_assert_eq!(d.box_free(b, half), m.box_free(b, half));
                 prop_assert_eq!(d.segment_free(a, b, small), m.segment_free(a, b, small));
                 let dir = b - a;
