@@ -1,6 +1,6 @@
 # The runs CI's gate accepts; rewrite with `tunnelbench gate RESULTS --update`.
 commits:
-- bbc7f0e8a12d3865e880703962717c59443fc623
+- f2fc8ee4e5feb08d4881c01a0a13cfd723b65ae4
 builds:
 - debug opt-level 1, clippy-driver (MIR unoptimised)
 command: >-
@@ -56,9 +56,9 @@ timing_ratios:
   seed: 2
   slow: gb
   fast: lb
-  ratio: 18.456990574548435
+  ratio: 28.774866447748224
 - scenario: t-junction
   seed: 1
   slow: gb
   fast: lb
-  ratio: 19.399986576968143
+  ratio: 30.684023673675522

@@ -6,16 +6,25 @@
 //! projection kernel agree by construction and by test.
 //!
 //! Speed: the target is one 28,800-point VLP-16 scan in at most 30 us, about a nanosecond per
-//! point, which rules out `atan2`/`asin` calls per point. The kernel instead uses a degree-9
-//! polynomial arctangent (Abramowitz & Stegun 4.4.47, |error| <= 1e-5 rad = 0.0006 deg,
-//! 1/7000 of a column and 1/3500 of a row) for both azimuth and elevation, shares one division
-//! between them, compares squared ranges (the range's square root is taken once per *cell*),
-//! and uses only selects and float/bit arithmetic (no saturating casts, no `floor` call) so the
-//! compiler vectorises it; four independent strands per loop iteration hide its long latency
-//! chain; binning is a second, scalar, branch-free pass. Only points within 1e-5 rad of a cell
-//! edge can land one cell off, below the sensor's angular noise and the f32 rounding of
-//! rotated points anyway. On the 2-core development VM (SSE2 baseline, shared) it measures
-//! about 230 us per scan, not 30 us: see `benches/projection.rs`.
+//! point. Two paths give the same image, bit for bit:
+//!
+//! - **By ray** (the newest scan, seen from its own pose, when the scan names its rays): a
+//!   per-sensor table holds each ray's cell (module `ray_table`), so binning is a lookup and
+//!   a squared range per point. Rays within 1e-4 rad of a cell edge (for the VLP-16, the 5% of
+//!   rays exactly on a column edge) are left to the angle kernel, which decides them as it
+//!   always has.
+//! - **By angle** (older scans, moved into the current frame, and scans of unknown rays): a
+//!   degree-9 polynomial arctangent (Abramowitz & Stegun 4.4.47, |error| <= 1e-5 rad = 0.0006
+//!   deg, 1/7000 of a column and 1/3500 of a row) for both azimuth and elevation, one shared
+//!   division, squared ranges compared (the square root is taken once per *cell*), selects and
+//!   float/bit arithmetic only, on per-batch coordinate arrays, so it vectorises; compiled for
+//!   AVX2 too and chosen at run time (the same IEEE operations, the same bits). Only points
+//!   within 1e-5 rad of a cell edge can land one cell off the exact f64 bin, below the
+//!   sensor's angular noise and the f32 rounding of rotated points anyway.
+//!
+//! Both end in a scalar scatter of each point's squared range into its cell (about 3 ns per
+//! point on the 2-core development VM, most of what the by-ray path costs). Figures:
+//! BENCHMARKS.md.
 
 use std::collections::VecDeque;
 use std::f64::consts::{PI, TAU};
