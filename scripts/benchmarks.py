@@ -3,6 +3,7 @@
 
     python3 scripts/benchmarks.py            # run every bench below, then write BENCHMARKS.md
     python3 scripts/benchmarks.py --no-run   # only rewrite it from target/criterion
+    python3 scripts/benchmarks.py --medians results/.../after.json   # from a saved run
 
 Before/after: run it on the old commit's checkout with `--repo OLD --json before.json
 --out /dev/null`, then here with `--before before.json` (a column of the old figures).
@@ -120,19 +121,28 @@ def main():
     ap.add_argument("--repo", default=str(REPO), help="the checkout to bench (default: this one)")
     ap.add_argument("--json", help="also write the medians, commit and machine to this JSON file")
     ap.add_argument("--before", help="a --json file of an earlier run: shown as a 'before' column")
+    ap.add_argument("--note", action="append", default=[], help="a line to print under the table")
+    ap.add_argument("--medians", help="render from this --json file instead of running or reading criterion")
     ap.add_argument("--since", type=float, default=0.0,
                     help="with --no-run: ignore criterion results older than this Unix time")
     args = ap.parse_args()
     since = args.since if args.no_run else time.time()
     repo = Path(args.repo).resolve()
     target = Path(os.environ.get("CARGO_TARGET_DIR", repo / "target"))
-    if not args.no_run:
+    if not args.no_run and not args.medians:
         for bench in dict.fromkeys(b for b, *_ in ROWS):
             run(["cargo", "bench", "--workspace", "--bench", bench, "--", "--warm-up-time", "1", "--measurement-time", "5"], repo)
-    got = medians(target / "criterion", since)
-    measured_at = commit(repo)
+    if args.medians:
+        with open(args.medians) as f:
+            saved = json.load(f)
+        got, measured_at, measured_on = saved["medians_s"], saved["commit"], saved["machine"]
+        stamp = saved.get("measured_utc") or datetime.fromtimestamp(
+            os.path.getmtime(args.medians), timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    else:
+        got, measured_at, measured_on = medians(target / "criterion", since), commit(repo), machine()
+        stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     if args.json:
-        write_atomic(Path(args.json), json.dumps({"commit": measured_at, "machine": machine(), "medians_s": got}, indent=1) + "\n")
+        write_atomic(Path(args.json), json.dumps({"commit": measured_at, "machine": measured_on, "measured_utc": stamp, "medians_s": got}, indent=1) + "\n")
     before = None
     if args.before:
         with open(args.before) as f:
@@ -146,9 +156,9 @@ def main():
         "Targets are issue 12's; the paper's figures are its Table I planner times on its own",
         "laptop (an Intel i7-7820HQ, with ROS and a full planner stack around them).",
         "",
-        f"- machine: {machine()}",
+        f"- machine: {measured_on}",
         f"- commit: {measured_at}",
-        f"- measured: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}",
+        f"- measured: {stamp}",
         "",
     ]
     if before:
@@ -174,6 +184,8 @@ def main():
     ratio = [got.get("inference/tract_via_ort"), got.get("inference/tract_direct")]
     if all(ratio):
         lines += ["", f"tract through `ort` / tract's own API: {ratio[0] / ratio[1]:.2f}x (target <= 1.1x)."]
+    for note in args.note:
+        lines += ["", note]
     if missing:
         lines += ["", "Not measured in this run: " + ", ".join(f"`{m}`" for m in missing) + "."]
     text = "\n".join(lines) + "\n"

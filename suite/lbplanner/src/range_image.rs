@@ -641,6 +641,16 @@ mod tests {
         )
     }
 
+    /// A xorshift64 stream of 64-bit words from `seed` (tests draw many points cheaply).
+    fn xorshift(mut state: u64) -> impl FnMut() -> u64 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        }
+    }
+
     /// Margin kept from cell edges in property tests [rad]: 1000 x the kernel's angular error.
     const EDGE_MARGIN_RAD: f64 = 0.01;
 
@@ -837,13 +847,8 @@ mod tests {
     /// the same image as the per-point reference.
     #[test]
     fn large_point_sets_match_the_reference() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut bits = xorshift(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || (bits() >> 11) as f64 / (1u64 << 53) as f64;
         let mut expect = vec![1.0f32; 16 * 90];
         let mut points = Vec::new();
         for _ in 0..5_000 + 37 {
@@ -902,13 +907,8 @@ mod tests {
     #[test]
     fn a_window_bins_by_ray_to_the_image_of_the_angle_kernel() {
         let rays = vlp16();
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut bits = xorshift(0x2545_f491_4f6c_dd1d);
+        let mut next = move || (bits() >> 40) as f32 / (1u64 << 24) as f32;
         let pose = Pose::new(DVec3::new(3.0, -2.0, 1.0), 0.4);
         // Ranges from 0 (a degenerate return) to beyond the maximum, a tenth of rays silent.
         let ranges: Vec<Option<f32>> = (0..rays.len())
@@ -939,13 +939,8 @@ mod tests {
     #[test]
     fn the_dispatched_kernel_gives_the_portable_kernels_bits() {
         let proj = Projector::new(cfg()).unwrap();
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut bits = xorshift(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || (bits() >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0;
         let mut points: Vec<Vec3> = (0..3 * BATCH + 11)
             .map(|_| Vec3::new(next(), next(), 0.3 * next()) * 120.0)
             .collect();
