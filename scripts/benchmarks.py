@@ -162,7 +162,8 @@ def main():
         "",
     ]
     if before:
-        lines.insert(-1, f"- before: commit {before['commit']}, same machine ({before['machine']})")
+        where = "same machine" if before["machine"] == measured_on else f"machine: {before['machine']}"
+        lines.insert(-1, f"- before: commit {before['commit']}, {where}")
     head = "| what | criterion id |" + (" before |" if before else "") + " median | target | met | paper |"
     lines += [head, "|" + "---|" * (head.count("|") - 1)]
     missing = []

@@ -369,7 +369,9 @@ fn checks(baseline: &Baseline, results: &[Facts]) -> Vec<Check> {
             baseline: shown(&baseline.builds),
             now: shown(&now),
             band: "equal".into(),
-            pass: !now.is_empty() && now == baseline.builds,
+            // One known build on each side: a ratio of runs from two builds, or from a binary
+            // that did not record its build, is not comparable.
+            pass: one_known_build(&now) && now == baseline.builds,
         });
     }
     let now = timing_ratios(results);
@@ -415,6 +417,11 @@ fn table(checks: &[Check], extra: &[String]) -> String {
     s
 }
 
+/// True for exactly one build, and a recorded one.
+fn one_known_build(builds: &[String]) -> bool {
+    matches!(builds, [b] if b != "unknown")
+}
+
 /// The distinct builds of `results`, sorted.
 fn builds(results: &[Facts]) -> Vec<String> {
     let mut b: Vec<String> = results.iter().map(|f| f.build.clone()).collect();
@@ -452,6 +459,7 @@ fn diff(old: &Baseline, new: &Baseline) -> Vec<String> {
             m.insert(format!("{k}: N_c"), r.paths.to_string());
             m.insert(format!("{k}: trajectory"), r.trajectory_hash.clone());
         }
+        m.insert("builds".into(), b.builds.join("; "));
         for t in &b.timing_ratios {
             m.insert(
                 format!(
@@ -491,6 +499,14 @@ pub fn gate(args: &GateArgs) -> anyhow::Result<()> {
         };
         let bands = old.as_ref().map(|b| b.bands.clone()).unwrap_or_default();
         let new = baseline_of(&results, bands);
+        if !new.timing_ratios.is_empty() && !one_known_build(&new.builds) {
+            return Err(BadInput::msg(format!(
+                "the results come from builds [{}]: a baseline with timing ratios needs runs of \
+                 one recorded build",
+                new.builds.join("; ")
+            ))
+            .into());
+        }
         let text = format!(
             "# The runs CI's gate accepts; rewrite with `tunnelbench gate RESULTS --update`.\n{}",
             serde_saphyr::to_string(&new)?
@@ -641,6 +657,22 @@ mod tests {
             failing(&old, &set()),
             vec![("timing".to_string(), "same build")]
         );
+        // Runs of two builds, or of an unrecorded one, cannot make or pass a timing check.
+        let mut mixed = set();
+        mixed[0].build = "release opt-level 3".into();
+        assert!(!one_known_build(&builds(&mixed)));
+        let mut old_runs = set();
+        for f in &mut old_runs {
+            f.build = "unknown".into();
+        }
+        let unrecorded = baseline_of(&old_runs, Bands::default());
+        assert_eq!(
+            failing(&unrecorded, &old_runs),
+            vec![("timing".to_string(), "same build")]
+        );
+        // An update that only changes the build says so.
+        let rebuilt = baseline_of(&mixed, Bands::default());
+        assert!(diff(&b, &rebuilt).iter().any(|l| l.starts_with("builds:")));
         // Without timing ratios the build is not checked.
         let mut no_timing = b;
         no_timing.timing_ratios.clear();

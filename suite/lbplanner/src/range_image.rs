@@ -478,13 +478,19 @@ impl Projector {
         cells.resize(self.cfg.rows * self.cfg.cols + 1, self.max_range2_m2);
         let motion = Motion::between(&scan.pose, current);
         match (&motion, &scan.rays, table) {
-            (None, Some(rays), Some(t)) if t.is_for(&rays.directions_body) => self.bin_by_ray(
-                &scan.points_body,
-                &rays.ray_of_point,
-                t,
-                cells,
-                &mut scratch.by_angle,
-            ),
+            // A ray list that does not match the points is not trusted: bin by angle.
+            (None, Some(rays), Some(t))
+                if t.is_for(&rays.directions_body)
+                    && rays.ray_of_point.len() == scan.points_body.len() =>
+            {
+                self.bin_by_ray(
+                    &scan.points_body,
+                    &rays.ray_of_point,
+                    t,
+                    cells,
+                    &mut scratch.by_angle,
+                )
+            }
             _ => self.bin_by_angle(&scan.points_body, motion.as_ref(), cells),
         }
         self.finish(cells, out);
@@ -926,6 +932,14 @@ mod tests {
         let by_angle = Projector::new(cfg()).unwrap().project_scan(&scan, &pose);
         assert!(by_ray[0].as_slice() == by_angle.as_slice());
         assert!(by_ray[0].as_slice().iter().filter(|&&v| v < 1.0).count() > 1400);
+        // A ray list shorter than the points is not trusted: the scan is binned by angle.
+        let mut short = (*scan).clone();
+        if let Some(r) = short.rays.as_mut() {
+            r.ray_of_point.truncate(100);
+        }
+        let mut w2 = Window::new(cfg()).unwrap();
+        w2.push(Arc::new(short));
+        assert!(w2.stack(&pose)[0].as_slice() == by_angle.as_slice());
         // The table is kept for the same sensor and rebuilt for another one.
         let first = w.table.as_ref().map(|t| t.cells().as_ptr());
         w.stack(&pose);
