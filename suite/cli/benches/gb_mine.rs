@@ -26,10 +26,34 @@ impl Recorder for LastScans {
     }
 }
 
-fn gb_mine(c: &mut Criterion) {
-    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/eval/mine.yaml");
+/// An evaluation world by name, with its scenario.
+fn eval_world(name: &str) -> (scenario::Scenario, world::World) {
+    let file =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/eval/{name}.yaml"));
     let scenario = scenario::load(&file).unwrap();
     let world = world::World::from_scenario(&scenario, &world::RobotBox::default()).unwrap();
+    (scenario, world)
+}
+
+/// Times `plan(obs)` from clones of `planner`, after printing what one such call does.
+fn bench_plan(c: &mut Criterion, id: &str, planner: &gbplanner::GbPlanner, obs: &Observation) {
+    let plan = planner.clone().plan(obs).unwrap();
+    eprintln!(
+        "{id}: one iteration: {:?}, {} candidates",
+        plan.stats,
+        plan.candidates.len()
+    );
+    c.bench_function(id, |b| {
+        b.iter_batched(
+            || planner.clone(),
+            |mut p| p.plan(obs).unwrap(),
+            BatchSize::LargeInput,
+        );
+    });
+}
+
+fn gb_mine(c: &mut Criterion) {
+    let (scenario, world) = eval_world("mine");
     let mut planner =
         gbplanner::GbPlanner::new(gbplanner::GbConfig::default(), scenario.seed).unwrap();
     let config = EpisodeConfig {
@@ -47,30 +71,15 @@ fn gb_mine(c: &mut Criterion) {
         velocity_m_s: glam::DVec3::ZERO,
         scans: &scans.0,
     };
-    let mut probe = planner.clone();
-    let plan = probe.plan(&obs).unwrap();
     eprintln!(
-        "snapshot after {:.0} s: explored {:.0} m³, {} paths; one iteration: {:?}, {} candidates",
-        result.mission_time_s,
-        result.explored_volume_m3,
-        result.paths_planned,
-        plan.stats,
-        plan.candidates.len()
+        "snapshot after {:.0} s: explored {:.0} m³, {} paths",
+        result.mission_time_s, result.explored_volume_m3, result.paths_planned,
     );
-    c.bench_function("gb_iteration/mine_snapshot", |b| {
-        b.iter_batched(
-            || planner.clone(),
-            |mut p| p.plan(&obs).unwrap(),
-            BatchSize::LargeInput,
-        );
-    });
+    bench_plan(c, "gb_iteration/mine_snapshot", &planner, &obs);
 }
 
 fn gb_first_round(c: &mut Criterion) {
-    let file =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/eval/square-circuit.yaml");
-    let scenario = scenario::load(&file).unwrap();
-    let world = world::World::from_scenario(&scenario, &world::RobotBox::default()).unwrap();
+    let (scenario, world) = eval_world("square-circuit");
     let pose = planning::Pose::new(
         glam::DVec3::from(scenario.start.position_m),
         scenario.start.yaw_rad,
@@ -87,20 +96,7 @@ fn gb_first_round(c: &mut Criterion) {
         velocity_m_s: glam::DVec3::ZERO,
         scans: &scans,
     };
-    let mut probe = planner.clone();
-    let plan = probe.plan(&obs).unwrap();
-    eprintln!(
-        "first round: {:?}, {} candidates",
-        plan.stats,
-        plan.candidates.len()
-    );
-    c.bench_function("gb_iteration/square_first_round", |b| {
-        b.iter_batched(
-            || planner.clone(),
-            |mut p| p.plan(&obs).unwrap(),
-            BatchSize::LargeInput,
-        );
-    });
+    bench_plan(c, "gb_iteration/square_first_round", &planner, &obs);
 }
 
 criterion_group! {

@@ -220,12 +220,11 @@ mod tests {
 
     #[test]
     fn the_column_shortcut_leaves_the_graph_and_the_stream_unchanged() {
-        // One sweep of a tube mapped: most of the local box is unknown, as at a mission's start.
+        // A tube mapped from 16 sweeps along its first 8 m: most of the local box is unknown.
         let world = crate::synthetic::TubeWorld {
             segments: vec![(Vec3::ZERO, Vec3::new(40.0, 0.0, 0.0))],
             radius_m: 2.5,
         };
-        // Sweeps along the first 8 m: the tube is mapped there, unknown beyond its walls.
         let mut map = voxmap::VoxelMap::new(voxmap::MapConfig::default()).unwrap();
         for pose in world.poses_along(0, 0.5).into_iter().take(16) {
             let at = pose.position_m.as_vec3();

@@ -388,16 +388,19 @@ impl Projector {
             unsafe { self.bin_avx2(points, motion, cells) };
             return;
         }
-        match motion {
-            None => self.bin_kernel(points, |p| p, cells),
-            Some(m) => self.bin_kernel(points, |p| m.apply(p), cells),
-        }
+        self.bin_moved(points, motion, cells);
     }
 
-    /// [`Self::bin_kernel`] compiled for AVX2.
+    /// [`Self::bin_moved`] compiled for AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn bin_avx2(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
+        self.bin_moved(points, motion, cells);
+    }
+
+    /// The kernel with the motion (or none) inlined into its loop.
+    #[inline(always)]
+    fn bin_moved(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
         match motion {
             None => self.bin_kernel(points, |p| p, cells),
             Some(m) => self.bin_kernel(points, |p| m.apply(p), cells),
@@ -462,8 +465,8 @@ impl Projector {
         }
     }
 
-    /// Projects `scan` into the body frame of `current`, writing `rows * cols` values to `out`;
-    /// `cells` and `by_angle` are scratch. A scan at the current pose whose rays `table`
+    /// Projects `scan` into the body frame of `current`, writing `rows * cols` values to `out`,
+    /// with reused buffers in `scratch`. A scan at the current pose whose rays `table`
     /// covers is binned by ray index, anything else by angle; the image is the same.
     fn project_into(
         &self,
@@ -972,10 +975,7 @@ mod tests {
             let n = 16 * 90 + 1;
             let (mut a, mut b) = (vec![1e4f32; n], vec![1e4f32; n]);
             proj.bin_by_angle(&points, m, &mut a);
-            match m {
-                None => proj.bin_kernel(&points, |p| p, &mut b),
-                Some(m) => proj.bin_kernel(&points, |p| m.apply(p), &mut b),
-            }
+            proj.bin_moved(&points, m, &mut b);
             assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
         }
     }

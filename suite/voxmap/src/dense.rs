@@ -143,15 +143,10 @@ impl DenseGrid {
         let half = half_extents.abs();
         let lo = self.voxel_of(center - half) - self.origin;
         let hi = self.voxel_of(center + half) - self.origin + IVec3::ONE;
-        // Two exact shortcuts before the eight table lookups (most samples of a sparse map
-        // end here): the box must lie inside the free voxels' bounding box (which lies inside
-        // the region), and the voxel of its centre must be free.
+        // An exact shortcut before the eight table lookups (most samples of a sparse map end
+        // here): the box must lie inside the free voxels' bounding box, itself inside the
+        // region. (A centre-voxel test as well cost more than it saved: measured.)
         if !(lo.cmpge(self.free_lo).all() && hi.cmple(self.free_hi).all()) {
-            return false;
-        }
-        let c = self.voxel_of(center) - self.origin;
-        let (nx, ny) = (self.dims.x as usize, self.dims.y as usize);
-        if self.codes[(c.z as usize * ny + c.y as usize) * nx + c.x as usize] != FREE {
             return false;
         }
         let (x0, y0, z0) = (lo.x as usize, lo.y as usize, lo.z as usize);
