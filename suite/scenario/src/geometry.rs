@@ -203,6 +203,21 @@ fn obstruction_distance(o: &Obstruction, p: DVec3) -> f64 {
     }
 }
 
+/// Memory meshing holds per triangle before simplifying [bytes]: indices, the vertices they
+/// share, the weld table and the per-chunk buffers (measured order of magnitude).
+pub const MESHING_BYTES_PER_TRIANGLE: f64 = 64.0;
+
+/// The cost of meshing a tunnel world, estimated before meshing it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshingCost {
+    /// Meshing chunks in the world's bounding box (each one is visited).
+    pub chunks: f64,
+    /// Triangles before simplification (an upper estimate).
+    pub triangles: f64,
+    /// Memory those triangles need while meshing [bytes].
+    pub bytes: f64,
+}
+
 /// The signed distance field of a tunnel world [m]: negative in free space, positive in rock.
 ///
 /// Exact for smooth straight tunnels; on slopes and with roughness it is a bounded
@@ -283,6 +298,45 @@ impl TunnelSdf {
             roughness,
             lo: lo - DVec3::splat(margin),
             hi: hi + DVec3::splat(margin),
+        }
+    }
+
+    /// What meshing this field at `cell_m` will cost, estimated from the pieces alone: the
+    /// chunks the bounding box holds and the triangles surface nets makes before simplifying
+    /// (two per cell of wall, the wall's area bounded by each piece's box-shaped section).
+    pub fn meshing_cost(&self, cell_m: f64) -> MeshingCost {
+        let chunk_m = cell_m * f64::from(CHUNK_CELLS);
+        let extent = self.hi - self.lo;
+        let chunks = (extent / chunk_m).ceil();
+        let wall_area_m2: f64 = self
+            .pieces
+            .iter()
+            .map(|p| match p {
+                Piece::Sweep {
+                    a,
+                    b,
+                    section_a,
+                    section_b,
+                    ..
+                } => {
+                    let perimeter = |s: &CrossSection| {
+                        let (u, v) = s.half_extents();
+                        4.0 * (u + v)
+                    };
+                    (*b - *a).length() * perimeter(section_a).max(perimeter(section_b))
+                }
+                Piece::Joint { section, .. } => {
+                    let (u, v) = section.half_extents();
+                    let r = u.max(v);
+                    4.0 * std::f64::consts::PI * r * r
+                }
+            })
+            .sum();
+        let triangles = 2.0 * wall_area_m2 / (cell_m * cell_m);
+        MeshingCost {
+            chunks: chunks.x * chunks.y * chunks.z,
+            triangles,
+            bytes: triangles * MESHING_BYTES_PER_TRIANGLE,
         }
     }
 

@@ -6,11 +6,13 @@
 
 mod error;
 pub mod geometry;
+pub mod limits;
 mod mesh_file;
 mod model;
 mod raw;
 mod validate;
 
 pub use error::ScenarioError;
+pub use mesh_file::{MeshTransform, parse_mesh_bytes};
 pub use model::*;
-pub use validate::{load, parse_str};
+pub use validate::{load, parse_bytes, parse_str};

@@ -78,6 +78,16 @@ pub fn load_mesh(
         };
         return Err(err(format!("{shown}; allowed are .obj, .stl and .ply")));
     }
+    let limit = crate::limits::MAX_MESH_FILE_BYTES;
+    if let Ok(meta) = std::fs::metadata(mesh)
+        && meta.len() > limit
+    {
+        return Err(err(format!(
+            "the file is {} bytes; mesh files are limited to {limit} bytes ({})",
+            meta.len(),
+            crate::limits::human_bytes(limit as f64)
+        )));
+    }
     let bytes = match std::fs::read(mesh) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
@@ -87,26 +97,34 @@ pub fn load_mesh(
         }
         Err(e) => return Err(err(format!("cannot read the file: {e}"))),
     };
-    let raw = match ext.as_str() {
-        "obj" => read_obj(&bytes),
-        "stl" => read_stl(&bytes),
-        _ => read_ply(&bytes),
-    }
-    .map_err(|m| err(format!("cannot parse the {} file: {m}", ext.to_uppercase())))?;
     let hash = blake3::hash(&bytes).to_hex().to_string();
-    Ok((finish(raw, transform).map_err(err)?, hash))
+    Ok((
+        parse_mesh_bytes(&ext, &bytes, transform).map_err(err)?,
+        hash,
+    ))
 }
 
-/// Parse a mesh from bytes without a file (used by tests and tools); `ext` is `obj`, `stl` or
-/// `ply`. Errors are plain messages.
-#[cfg(test)]
-fn parse_bytes(ext: &str, bytes: &[u8], transform: &MeshTransform) -> Result<SurfaceMesh, String> {
+/// Parse, transform, weld and check a mesh from its bytes; `ext` is `obj`, `stl` or `ply`
+/// (lower case). Errors are plain messages, which [`load_mesh`] prefixes with the files.
+pub fn parse_mesh_bytes(
+    ext: &str,
+    bytes: &[u8],
+    transform: &MeshTransform,
+) -> Result<SurfaceMesh, String> {
     let raw = match ext {
         "obj" => read_obj(bytes),
         "stl" => read_stl(bytes),
         "ply" => read_ply(bytes),
         other => Err(format!("unknown extension {other}")),
-    }?;
+    }
+    .map_err(|m| format!("cannot parse the {} file: {m}", ext.to_uppercase()))?;
+    let limit = crate::limits::MAX_MESH_TRIANGLES;
+    if raw.triangles.len() > limit {
+        return Err(format!(
+            "the mesh has {} triangles; the limit is {limit}",
+            raw.triangles.len()
+        ));
+    }
     finish(raw, transform)
 }
 
@@ -206,8 +224,88 @@ fn ply_index_list(p: &ply_rs::ply::Property) -> Option<Vec<i64>> {
     })
 }
 
+/// Bytes of one PLY scalar type; `None` for a name PLY does not have.
+fn ply_type_bytes(t: &str) -> Option<u128> {
+    Some(match t {
+        "char" | "uchar" | "int8" | "uint8" => 1,
+        "short" | "ushort" | "int16" | "uint16" => 2,
+        "int" | "uint" | "float" | "int32" | "uint32" | "float32" => 4,
+        "double" | "float64" => 8,
+        _ => return None,
+    })
+}
+
+/// Refuse a PLY header whose declared element counts cannot fit in the bytes after it (or whose
+/// elements have no properties), before the parser allocates one record per declared element:
+/// a 4-billion `face` count in a 300-byte file must not become 4 billion records.
+fn check_ply_counts(bytes: &[u8]) -> Result<(), String> {
+    let Some(end) = bytes.windows(10).position(|w| w == b"end_header") else {
+        return Ok(()); // the parser says what is wrong
+    };
+    let header = String::from_utf8_lossy(&bytes[..end]);
+    let data_start = bytes[end..]
+        .iter()
+        .position(|&b| b == b'\n')
+        .map_or(bytes.len(), |p| end + p + 1);
+    let payload = (bytes.len() - data_start) as u128;
+    let binary = header.lines().any(|l| l.starts_with("format binary"));
+    // (name, declared count, least bytes of one element)
+    let mut elements: Vec<(String, u128, u128, usize)> = Vec::new();
+    for line in header.lines() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        match w.as_slice() {
+            ["element", name, count] => {
+                let n: u128 = count
+                    .parse()
+                    .map_err(|_| format!("element `{name}` has count `{count}`, not a number"))?;
+                elements.push(((*name).to_string(), n, 0, 0));
+            }
+            ["property", "list", count_type, _, _] => {
+                if let Some(e) = elements.last_mut() {
+                    let size = ply_type_bytes(count_type).unwrap_or(1);
+                    e.2 += if binary { size } else { 2 };
+                    e.3 += 1;
+                }
+            }
+            ["property", t, _] => {
+                if let Some(e) = elements.last_mut() {
+                    e.2 += if binary {
+                        ply_type_bytes(t).unwrap_or(1)
+                    } else {
+                        2
+                    };
+                    e.3 += 1;
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut least: u128 = 0;
+    for (name, n, size, props) in &elements {
+        if *n > 0 && *props == 0 {
+            return Err(format!(
+                "element `{name}` declares {n} entries but no properties"
+            ));
+        }
+        least = least.saturating_add(n.saturating_mul(*size));
+    }
+    if least > payload {
+        let counts: Vec<String> = elements
+            .iter()
+            .map(|(name, n, _, _)| format!("{n} `{name}`"))
+            .collect();
+        return Err(format!(
+            "the header declares {} elements, at least {least} bytes of data, but only {payload} \
+             bytes follow it",
+            counts.join(" and ")
+        ));
+    }
+    Ok(())
+}
+
 fn read_ply(bytes: &[u8]) -> Result<RawMesh, String> {
     use ply_rs::ply::DefaultElement;
+    check_ply_counts(bytes)?;
     // ply-rs is old; make sure a malformed file can never take the process down.
     let parsed = std::panic::catch_unwind(|| {
         let mut reader = Cursor::new(bytes);
@@ -358,6 +456,19 @@ fn finish(raw: RawMesh, transform: &MeshTransform) -> Result<SurfaceMesh, String
 mod tests {
     use super::*;
 
+    /// Found by the fuzzer: declared counts that cannot fit the file are refused before the
+    /// parser makes one record per declared element.
+    #[test]
+    fn ply_counts_that_cannot_fit_the_file_are_refused() {
+        let no_props = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 4294967295\nend_header\n";
+        let e = parse_mesh_bytes("ply", no_props.as_bytes(), &MeshTransform::default())
+            .unwrap_err();
+        assert!(e.contains("no properties"), "{e}");
+        let huge = "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n";
+        let e = parse_mesh_bytes("ply", huge.as_bytes(), &MeshTransform::default()).unwrap_err();
+        assert!(e.contains("only 6 bytes follow"), "{e}");
+    }
+
     /// A unit cube [0,1]^3 as 8 corners and 12 triangles, outward counter-clockwise.
     pub(crate) fn cube() -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
         let v = vec![
@@ -450,7 +561,7 @@ mod tests {
                    property float z\nelement face 6\nproperty list uchar int vertex_index\n\
                    end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n1 0 1\n1 1 1\n0 1 1\n\
                    4 0 3 2 1\n4 4 5 6 7\n4 0 1 5 4\n4 1 2 6 5\n4 2 3 7 6\n4 3 0 4 7\n";
-        let m = parse_bytes("ply", ply.as_bytes(), &MeshTransform::default()).unwrap();
+        let m = parse_mesh_bytes("ply", ply.as_bytes(), &MeshTransform::default()).unwrap();
         assert_eq!(m.triangles.len(), 12);
     }
 
@@ -463,7 +574,7 @@ mod tests {
                 b"\x00\x01\x02solid",
                 &[0xffu8; 300][..],
             ] {
-                let _ = parse_bytes(ext, bytes, &MeshTransform::default());
+                let _ = parse_mesh_bytes(ext, bytes, &MeshTransform::default());
             }
         }
     }

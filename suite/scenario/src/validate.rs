@@ -6,6 +6,8 @@ use std::path::Path;
 
 use serde_saphyr::{Location, MessageFormatter, Spanned};
 
+use crate::geometry::TunnelSdf;
+use crate::limits::{self, human_bytes};
 use crate::mesh_file::{self, MeshTransform};
 use crate::raw::{
     RawMesh, RawObstruction, RawScenario, RawSection, RawSegment, RawTunnels, SNum, SVec3,
@@ -26,11 +28,53 @@ pub const MAX_SLOPE_DEG: f64 = 45.0;
 
 /// Read, parse and check the scenario file at `path`, loading any mesh it names.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+    let io = |source| ScenarioError::Io {
         file: path.to_path_buf(),
         source,
-    })?;
-    parse_str(&text, path)
+    };
+    let size = std::fs::metadata(path).map_err(io)?.len();
+    if size > limits::MAX_SCENARIO_FILE_BYTES {
+        return Err(too_big(path, size));
+    }
+    let bytes = std::fs::read(path).map_err(io)?;
+    parse_bytes(&bytes, path)
+}
+
+fn too_big(path: &Path, size: u64) -> ScenarioError {
+    let limit = limits::MAX_SCENARIO_FILE_BYTES;
+    ScenarioError::invalid(
+        path,
+        SourcePos { line: 1, column: 1 },
+        "(file)",
+        format!("the file is {size} bytes; scenario files are limited to {limit} bytes"),
+    )
+}
+
+/// Parse and check scenario YAML from its bytes: text that is not UTF-8 is refused at the line
+/// and column of its first bad byte.
+pub fn parse_bytes(bytes: &[u8], path: &Path) -> Result<Scenario, ScenarioError> {
+    if bytes.len() as u64 > limits::MAX_SCENARIO_FILE_BYTES {
+        return Err(too_big(path, bytes.len() as u64));
+    }
+    match std::str::from_utf8(bytes) {
+        Ok(text) => parse_str(text, path),
+        Err(e) => {
+            let good = &bytes[..e.valid_up_to()];
+            let line = good.iter().filter(|&&b| b == b'\n').count() as u64 + 1;
+            let line_start = good.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+            let column = String::from_utf8_lossy(&good[line_start..]).chars().count() as u64 + 1;
+            Err(ScenarioError::Syntax {
+                file: path.to_path_buf(),
+                line,
+                column,
+                message: format!(
+                    "the file is not UTF-8 text (byte 0x{:02x} at offset {}); save it as UTF-8",
+                    bytes[e.valid_up_to()],
+                    e.valid_up_to()
+                ),
+            })
+        }
+    }
 }
 
 /// Parse and check scenario YAML `text`; `path` names it in errors and anchors mesh paths.
@@ -163,6 +207,16 @@ impl Checker<'_> {
                 .unwrap_or_else(|| "scenario".to_string()),
         };
         let mission_budget_s = self.positive(&raw.mission_budget_s, "mission_budget_s", " s")?;
+        if mission_budget_s > limits::MAX_MISSION_BUDGET_S {
+            return Err(self.err(
+                &raw.mission_budget_s.referenced,
+                "mission_budget_s",
+                format!(
+                    "must be at most {} s (one day), got {mission_budget_s} s",
+                    limits::MAX_MISSION_BUDGET_S
+                ),
+            ));
+        }
         let start = StartPose {
             position_m: self.vec3(&raw.start.value.position_m, "start.position_m")?,
             yaw_rad: self
@@ -186,8 +240,19 @@ impl Checker<'_> {
                      (a mesh file)",
                 ));
             }
-            (Some(t), None) => WorldSpec::Tunnels(self.tunnels(&t.value)?),
-            (None, Some(m)) => WorldSpec::Mesh(self.mesh(&m.value)?),
+            (Some(t), None) => {
+                let graph = self.tunnels(&t.value)?;
+                self.tunnels_fit(&graph, t)?;
+                WorldSpec::Tunnels(graph)
+            }
+            (None, Some(m)) => {
+                let world = self.mesh(&m.value)?;
+                if let Some((lo, hi)) = world.mesh.bounds() {
+                    let extent = [0, 1, 2].map(|k| f64::from(hi[k]) - f64::from(lo[k]));
+                    self.grid_fits(extent, &m.referenced, "mesh")?;
+                }
+                WorldSpec::Mesh(world)
+            }
         };
         Ok(Scenario {
             name,
@@ -199,6 +264,59 @@ impl Checker<'_> {
             start_pos: pos(&raw.start.referenced),
             world,
         })
+    }
+
+    /// Refuse a tunnel world whose meshing or evaluation grid would exceed the machine limits.
+    fn tunnels_fit(&self, graph: &TunnelGraph, t: &Spanned<RawTunnels>) -> Res<()> {
+        let sdf = TunnelSdf::new(graph);
+        let cell_m = graph.mesh_resolution_m;
+        let cost = sdf.meshing_cost(cell_m);
+        let (loc, field) = match &t.value.mesh_resolution_m {
+            Some(r) => (&r.referenced, "tunnels.mesh_resolution_m"),
+            None => (&t.referenced, "tunnels"),
+        };
+        if cost.triangles > limits::MAX_MESHING_TRIANGLES
+            || cost.chunks > limits::MAX_MESHING_CHUNKS
+        {
+            return Err(self.err(
+                loc,
+                field,
+                format!(
+                    "meshing this world at {cell_m} m would make about {:.2e} triangles \
+                     ({}) over {:.2e} chunks; the limits are {:.0e} triangles and {:.0e} chunks: \
+                     use a coarser tunnels.mesh_resolution_m or a smaller world",
+                    cost.triangles,
+                    human_bytes(cost.bytes),
+                    cost.chunks,
+                    limits::MAX_MESHING_TRIANGLES,
+                    limits::MAX_MESHING_CHUNKS
+                ),
+            ));
+        }
+        let (lo, hi) = sdf.bounds();
+        self.grid_fits((hi - lo).to_array(), &t.referenced, "tunnels")
+    }
+
+    /// Refuse a world whose bounding box needs more evaluation voxels than the limit.
+    fn grid_fits(&self, extent_m: [f64; 3], loc: &Location, field: &str) -> Res<()> {
+        let voxels = limits::evaluation_voxels(extent_m);
+        if voxels > limits::MAX_EVALUATION_VOXELS {
+            return Err(self.err(
+                loc,
+                field,
+                format!(
+                    "the world's bounding box ({:.0} x {:.0} x {:.0} m) needs about {voxels:.2e} \
+                     evaluation voxels of {} m ({}); the limit is {:.0e} voxels",
+                    extent_m[0],
+                    extent_m[1],
+                    extent_m[2],
+                    limits::EVALUATION_VOXEL_M,
+                    human_bytes(voxels * 3.0 / 8.0),
+                    limits::MAX_EVALUATION_VOXELS
+                ),
+            ));
+        }
+        Ok(())
     }
 
     fn section(&self, s: &Spanned<RawSection>, field: &str) -> Res<CrossSection> {

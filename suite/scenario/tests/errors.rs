@@ -358,3 +358,57 @@ proptest::proptest! {
         let _ = parse_str(&edited, Path::new("fuzz.yaml"));
     }
 }
+
+// --- Limits that protect the machine (issue 13 part 3) ---
+
+#[test]
+fn a_10_km_tunnel_at_2_cm_is_refused_with_the_estimate_and_the_limit() {
+    let body = "tunnels:\n  mesh_resolution_m: 0.02\n  nodes:\n    - { id: a, position_m: [0, 0, 0] }\n    - { id: b, position_m: [10000, 0, 0] }\n  segments:\n    - { from: a, to: b, section: { circle: { radius_m: 2.0 } } }\n";
+    let m = invalid(body, 5, 22, "tunnels.mesh_resolution_m");
+    assert!(m.contains("triangles") && m.contains("limits are"), "{m}");
+}
+
+#[test]
+fn a_world_too_wide_for_the_evaluation_grid_is_refused() {
+    // Few triangles (a coarse, thin tunnel) but a 5 km x 5 km bounding box.
+    let body = "tunnels:\n  mesh_resolution_m: 0.5\n  nodes:\n    - { id: a, position_m: [0, 0, 0] }\n    - { id: b, position_m: [5000, 5000, 0] }\n  segments:\n    - { from: a, to: b, section: { circle: { radius_m: 1.0 } } }\n";
+    let m = invalid(body, 5, 3, "tunnels");
+    assert!(m.contains("evaluation voxels"), "{m}");
+}
+
+#[test]
+fn a_mission_budget_over_a_day_is_refused() {
+    let text = format!(
+        "seed: 1\nmission_budget_s: 1e9\nstart: {{ position_m: [1, 0, 0], yaw_deg: 0 }}\n{}",
+        two_nodes(GOOD_SEG)
+    );
+    match parse_str(&text, Path::new("test.yaml")) {
+        Err(ScenarioError::Invalid {
+            line,
+            field,
+            message,
+            ..
+        }) => {
+            assert_eq!((line, field.as_str()), (2, "mission_budget_s"), "{message}");
+        }
+        other => panic!("expected Invalid, got {other:?}"),
+    }
+}
+
+#[test]
+fn text_that_is_not_utf8_is_refused_at_its_first_bad_byte() {
+    let mut bytes = format!("{HEAD}{}", two_nodes(GOOD_SEG)).into_bytes();
+    bytes.splice(HEAD.len() + 3..HEAD.len() + 3, [0xff, 0xfe]);
+    match scenario::parse_bytes(&bytes, Path::new("test.yaml")) {
+        Err(ScenarioError::Syntax {
+            line,
+            column,
+            message,
+            ..
+        }) => {
+            assert_eq!((line, column), (4, 4), "{message}");
+            assert!(message.contains("UTF-8"), "{message}");
+        }
+        other => panic!("expected Syntax, got {other:?}"),
+    }
+}

@@ -218,3 +218,39 @@ fn obstructions_leave_a_gap() {
         }
     }
 }
+
+#[test]
+fn shipped_worlds_fit_the_machine_limits_ten_times_over() {
+    use scenario::limits;
+    for (_, s) in all() {
+        let t = graph(&s);
+        let sdf = TunnelSdf::new(t);
+        let cost = sdf.meshing_cost(t.mesh_resolution_m);
+        let (lo, hi) = sdf.bounds();
+        let voxels = limits::evaluation_voxels((hi - lo).to_array());
+        assert!(
+            cost.triangles * 10.0 < limits::MAX_MESHING_TRIANGLES
+                && cost.chunks * 10.0 < limits::MAX_MESHING_CHUNKS
+                && voxels * 10.0 < limits::MAX_EVALUATION_VOXELS,
+            "{}: {cost:?}, {voxels:.2e} voxels",
+            s.name
+        );
+    }
+}
+
+#[test]
+fn the_meshing_estimate_bounds_the_mesh_made() {
+    let p = scenarios_dir().join("eval/t-junction.yaml");
+    let s = load(&p).unwrap();
+    let t = graph(&s);
+    let cost = TunnelSdf::new(t).meshing_cost(t.mesh_resolution_m);
+    let sdf = TunnelSdf::new(t);
+    // No simplification: the raw surface-nets mesh.
+    let mesh = sdf.mesh(t.mesh_resolution_m, 0.0);
+    let made = mesh.triangles.len() as f64;
+    assert!(
+        made <= cost.triangles && cost.triangles <= 4.0 * made,
+        "estimate {:.0} against {made} triangles made",
+        cost.triangles
+    );
+}
