@@ -255,6 +255,7 @@ pub fn fly(
                                 Extras {
                                     shadow: None,
                                     sink: Some(&mut collector),
+                                    interrupt: None,
                                 },
                                 |_| {},
                             ),
@@ -277,6 +278,7 @@ pub fn fly(
                                             take_over: true,
                                         }),
                                         sink: Some(&mut collector),
+                                        interrupt: None,
                                     },
                                     |_| {},
                                 )

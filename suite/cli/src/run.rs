@@ -121,6 +121,7 @@ pub fn watching(shadow: &mut Option<Box<dyn Planner>>) -> sim::Extras<'_> {
             take_over: false,
         }),
         sink: None,
+        interrupt: None,
     }
 }
 
@@ -212,7 +213,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         Box::new(sim::NullRecorder)
     };
     let mut shadow = args.shadow.map(|k| k.planner(seed)).transpose()?;
-    let extras = watching(&mut shadow);
+    let stop = interrupt_flag()?;
+    let mut extras = watching(&mut shadow);
+    extras.interrupt = Some(&*stop);
     let result = sim::run_episode_with(
         setup,
         &config,
@@ -230,7 +233,29 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     write_results(&out, &result, args)?;
     println!("{}", summary_line(&result, &out));
+    if result.termination == sim::Termination::Interrupted {
+        eprintln!(
+            "interrupted: the episode so far is written whole to {} (exit 130)",
+            out.display()
+        );
+        std::process::exit(130);
+    }
     Ok(())
+}
+
+/// A flag SIGINT and SIGTERM set, so that `run` ends its episode as `interrupted` and writes
+/// what it has; a second signal exits at once (code 130), for a user who cannot wait.
+fn interrupt_flag() -> anyhow::Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        // Registered first, so it sees the flag as the previous signal left it.
+        signal_hook::flag::register_conditional_shutdown(sig, 130, std::sync::Arc::clone(&stop))
+            .context("installing the signal handler")?;
+        signal_hook::flag::register(sig, std::sync::Arc::clone(&stop))
+            .context("installing the signal handler")?;
+    }
+    Ok(stop)
 }
 
 /// Starts the live server of `run --live` and tells the user where to connect.
@@ -321,9 +346,11 @@ impl PlannerSpec {
                 let bytes = std::fs::read(path).map_err(|e| {
                     BadInput::at(format!("{}: cannot read the model", path.display()), e)
                 })?;
+                let hash = blake3::hash(&bytes).to_hex().to_string();
+                check_card(path, &hash)?;
                 spec.lb = Some(LbSpec {
                     config,
-                    hash: blake3::hash(&bytes).to_hex().to_string(),
+                    hash,
                     bytes,
                     path: path.to_path_buf(),
                     backend: parse_backend(backend)?,
@@ -403,6 +430,38 @@ impl PlannerSpec {
                 return Err(BadInput::msg("--planner lb needs --model FILE.onnx").into());
             }
         })
+    }
+}
+
+/// A model with a card beside it (`FILE.md`, as `train` writes it) must be the card's model:
+/// a flipped byte in the weights would otherwise fly a different policy without a word.
+pub fn check_card(model: &Path, hash: &str) -> Result<(), BadInput> {
+    let card = model.with_extension("md");
+    let Ok(text) = std::fs::read_to_string(&card) else {
+        return Ok(()); // no card: a user's model, known by its hash in the results
+    };
+    let name = model
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let recorded = text
+        .lines()
+        .filter(|l| l.contains(&format!("{name}`")))
+        .find_map(|l| {
+            let rest = &l[l.find("blake3 `")? + "blake3 `".len()..];
+            let h = rest.get(..64)?;
+            h.bytes()
+                .all(|b| b.is_ascii_hexdigit())
+                .then(|| h.to_string())
+        });
+    match recorded {
+        Some(r) if r != hash => Err(BadInput::msg(format!(
+            "{}: blake3 {hash} is not the model its card {} records (blake3 {r}): the file is \
+             corrupt or was replaced; re-export it or pass a model without a card",
+            model.display(),
+            card.display()
+        ))),
+        _ => Ok(()),
     }
 }
 

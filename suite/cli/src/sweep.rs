@@ -340,6 +340,7 @@ pub(crate) fn finished(
     let bytes = std::fs::read(dir.join("episode.json")).ok()?;
     let r: EpisodeResult = serde_json::from_slice(&bytes).ok()?;
     (r.schema_version == sim::result::SCHEMA_VERSION
+        && r.termination != sim::Termination::Interrupted
         && r.planner == planner
         && r.seed == setup.seed
         && r.scenario.file_hash == setup.scenario.file_hash

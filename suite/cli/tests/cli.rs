@@ -785,3 +785,37 @@ fn gate_passes_its_own_baseline_and_fails_a_doctored_result() {
     std::fs::write(&baseline, "runs: 7\n").unwrap();
     fails_with_2(&["gate", r, "--baseline", b], &["ci.yaml"]);
 }
+
+/// A flipped byte in a model's weights still loads (a different policy): the card beside the
+/// model records its blake3, so the run is refused rather than flying it silently.
+#[test]
+fn a_model_that_is_not_its_cards_is_refused_with_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let model = tmp.path().join("lbplanner.onnx");
+    let mut bytes = std::fs::read(repo().join("models/lbplanner.onnx")).unwrap();
+    std::fs::copy(
+        repo().join("models/lbplanner.md"),
+        tmp.path().join("lbplanner.md"),
+    )
+    .unwrap();
+    let at = bytes.len() - 1000; // inside the weights
+    bytes[at] ^= 0x01;
+    std::fs::write(&model, &bytes).unwrap();
+    let t = t_world();
+    fails_with_2(
+        &[
+            "run",
+            "--scenario",
+            t.to_str().unwrap(),
+            "--planner",
+            "lb",
+            "--model",
+            model.to_str().unwrap(),
+        ],
+        &[
+            "lbplanner.onnx",
+            "is not the model its card",
+            "lbplanner.md",
+        ],
+    );
+}

@@ -81,7 +81,7 @@ pub enum ModelError {
     Contract {
         /// The model file.
         path: PathBuf,
-        /// "input" or "output".
+        /// "input", "output" or "weight".
         kind: &'static str,
         /// Tensor name (or position) concerned.
         tensor: String,
@@ -366,7 +366,49 @@ fn check_declared(bytes: &[u8], path: &Path) -> Result<(), ModelError> {
         .collect();
     let outputs: Vec<TensorInfo> = graph.output.iter().map(tensor_info).collect();
     check_side(&INPUTS, &inputs, path)?;
-    check_side(&OUTPUTS, &outputs, path)
+    check_side(&OUTPUTS, &outputs, path)?;
+    // Weights that are NaN or infinite: some activations (tract's sigmoid) turn them into
+    // finite garbage, so the outputs cannot be trusted to show them. Refuse them here.
+    let constants = graph
+        .node
+        .iter()
+        .flat_map(|n| n.attribute.iter().filter_map(|a| a.t.as_ref()));
+    for t in graph.initializer.iter().chain(constants) {
+        if let Some(at) = first_non_finite(t) {
+            return Err(ModelError::Contract {
+                path: path.to_path_buf(),
+                kind: "weight",
+                tensor: t.name.clone(),
+                expected: "finite values".into(),
+                found: format!("a non-finite value at element {at}"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The index of the first NaN or infinite value of a float tensor.
+fn first_non_finite(t: &tract_onnx::pb::TensorProto) -> Option<usize> {
+    use tract_onnx::pb::tensor_proto::DataType;
+    if t.data_type == DataType::Float as i32 {
+        if let Some(i) = t.float_data.iter().position(|v| !v.is_finite()) {
+            return Some(i);
+        }
+        t.raw_data
+            .chunks_exact(4)
+            .position(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
+    } else if t.data_type == DataType::Double as i32 {
+        if let Some(i) = t.double_data.iter().position(|v| !v.is_finite()) {
+            return Some(i);
+        }
+        t.raw_data.chunks_exact(8).position(|c| {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(c);
+            !f64::from_le_bytes(b).is_finite()
+        })
+    } else {
+        None
+    }
 }
 
 /// An engine's view of one input or output, in the declared form's terms.

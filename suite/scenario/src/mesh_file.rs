@@ -461,8 +461,8 @@ mod tests {
     #[test]
     fn ply_counts_that_cannot_fit_the_file_are_refused() {
         let no_props = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 4294967295\nend_header\n";
-        let e = parse_mesh_bytes("ply", no_props.as_bytes(), &MeshTransform::default())
-            .unwrap_err();
+        let e =
+            parse_mesh_bytes("ply", no_props.as_bytes(), &MeshTransform::default()).unwrap_err();
         assert!(e.contains("no properties"), "{e}");
         let huge = "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n";
         let e = parse_mesh_bytes("ply", huge.as_bytes(), &MeshTransform::default()).unwrap_err();

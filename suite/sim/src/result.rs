@@ -25,6 +25,8 @@ pub enum Termination {
     PlannerError,
     /// The path tracker (MPC) failed.
     TrackerError,
+    /// The user stopped the episode (SIGINT): what was measured until then.
+    Interrupted,
 }
 
 /// Summary statistics of a set of durations [s].

@@ -465,6 +465,19 @@ impl<'a> Episode<'a> {
         {
             self.path_deadline_s = None;
         }
+        if self
+            .extras
+            .interrupt
+            .is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
+        {
+            return Some((
+                Termination::Interrupted,
+                format!(
+                    "interrupted by the user at {:.1} s of mission",
+                    self.mission_s
+                ),
+            ));
+        }
         if self.mission_s >= self.budget_s {
             return Some(self.budget_end());
         }

@@ -46,13 +46,15 @@ pub trait IterationSink {
     fn iteration(&mut self, view: &IterationView<'_>);
 }
 
-/// The optional parts of an episode: a shadow planner and an iteration sink.
+/// The optional parts of an episode: a shadow planner, an iteration sink and a stop flag.
 #[derive(Default)]
 pub struct Extras<'a> {
     /// The shadow planner.
     pub shadow: Option<Shadow<'a>>,
     /// The iteration sink.
     pub sink: Option<&'a mut dyn IterationSink>,
+    /// Set (by a signal handler, say) to end the episode at the next step as `Interrupted`.
+    pub interrupt: Option<&'a std::sync::atomic::AtomicBool>,
 }
 
 /// The point at arc length `arc_m` along `path` (its end when shorter), or `None` for a path

@@ -337,6 +337,7 @@ fn run_with_shadow(
                 take_over,
             }),
             sink: Some(&mut tally),
+            interrupt: None,
         },
         |_| {},
     )
