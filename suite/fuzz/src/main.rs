@@ -205,9 +205,11 @@ fn worker(a: &WorkerArgs) -> anyhow::Result<i32> {
     let mut out = std::io::BufWriter::new(stdout.lock());
     let mut tallies = Tallies::new();
     for i in a.from..a.to {
-        writeln!(out, "S {i}")?;
+        writeln!(out, "G {i}")?;
         out.flush()?;
         let input = make_input(c, corpus.as_ref(), i);
+        writeln!(out, "S {i}")?;
+        out.flush()?;
         let class = input
             .mutations
             .first()
@@ -381,6 +383,8 @@ fn run(r: &RunArgs) -> anyhow::Result<i32> {
             s
         });
         let mut current: Option<u64> = None;
+        // True between "G" and "S": the input is being made, not read.
+        let mut making = false;
         let mut finished = false;
         let mut died: Option<String> = None;
         loop {
@@ -388,12 +392,14 @@ fn run(r: &RunArgs) -> anyhow::Result<i32> {
                 Ok(line) => {
                     let (tag, rest) = line.split_once(' ').unwrap_or((line.as_str(), ""));
                     match tag {
-                        "S" => {
+                        "G" => {
                             if current.is_some() {
                                 done += 1;
                             }
                             current = rest.parse().ok();
+                            making = true;
                         }
+                        "S" => making = false,
                         "F" => {
                             let (i, why) = rest.split_once(' ').unwrap_or((rest, ""));
                             let why: String =
@@ -415,7 +421,14 @@ fn run(r: &RunArgs) -> anyhow::Result<i32> {
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
                     let _ = child.kill();
-                    died = Some(format!("hang: no verdict within {} ms", r.time_limit_ms));
+                    died = Some(if making {
+                        format!(
+                            "hang while making the input (a fuzzer bug): over {} ms",
+                            r.time_limit_ms
+                        )
+                    } else {
+                        format!("hang: no verdict within {} ms", r.time_limit_ms)
+                    });
                     break;
                 }
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,

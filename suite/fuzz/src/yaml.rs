@@ -293,7 +293,10 @@ fn mutate_tree(tree: &mut Value, rng: &mut ChaCha8Rng) -> &'static str {
                     }
                     2 if !a.is_empty() => {
                         let e = a[rng.random_range(0..a.len())].clone();
-                        let n = [2, 10, 1000, 5000][rng.random_range(0..4)];
+                        // As many as fit the input bound once written out.
+                        let size = serde_json::to_vec(&e).map_or(1, |v| v.len().max(1));
+                        let n =
+                            [2, 10, 1000, 5000][rng.random_range(0..4)].min(MAX_INPUT_BYTES / size);
                         a.extend(std::iter::repeat_n(e, n));
                     }
                     _ => a.push(Value::from(0.5)),
@@ -309,7 +312,7 @@ fn mutate_tree(tree: &mut Value, rng: &mut ChaCha8Rng) -> &'static str {
             if let Some(v) = at(tree, &p) {
                 *v = Value::String(match rng.random_range(0..5) {
                     0 => String::new(),
-                    1 => "x".repeat(100_000),
+                    1 => "x".repeat(20_000),
                     2 => "\u{0}\u{feff}é漢\u{202e}".into(),
                     3 => "../../../../etc/passwd".into(),
                     _ => "nowhere".into(),

@@ -56,6 +56,20 @@ pub fn parse_bytes(bytes: &[u8], path: &Path) -> Result<Scenario, ScenarioError>
     if bytes.len() as u64 > limits::MAX_SCENARIO_FILE_BYTES {
         return Err(too_big(path, bytes.len() as u64));
     }
+    let utf16_32 = [
+        (&[0xFF, 0xFE, 0, 0][..], "UTF-32"),
+        (&[0, 0, 0xFE, 0xFF][..], "UTF-32"),
+        (&[0xFF, 0xFE][..], "UTF-16"),
+        (&[0xFE, 0xFF][..], "UTF-16"),
+    ];
+    if let Some((_, name)) = utf16_32.iter().find(|(bom, _)| bytes.starts_with(bom)) {
+        return Err(ScenarioError::Syntax {
+            file: path.to_path_buf(),
+            line: 1,
+            column: 1,
+            message: format!("the file is {name} text (byte-order mark); save it as UTF-8"),
+        });
+    }
     match std::str::from_utf8(bytes) {
         Ok(text) => parse_str(text, path),
         Err(e) => {
@@ -89,16 +103,29 @@ fn syntax_error(path: &Path, e: &serde_saphyr::Error) -> ScenarioError {
         .location()
         .map(|l| (l.line(), l.column()))
         .unwrap_or((0, 0));
-    let message = serde_saphyr::UserMessageFormatter
-        .format_message(e.without_snippet())
-        .escape_debug()
-        .to_string();
+    let message =
+        printable(&serde_saphyr::UserMessageFormatter.format_message(e.without_snippet()));
     ScenarioError::Syntax {
         file: path.to_path_buf(),
         line,
         column,
         message,
     }
+}
+
+/// `s` with control and text-direction characters escaped (`\u{202e}`), so a message quoting
+/// the file cannot garble the terminal; everything else as it is.
+fn printable(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            let bidi = matches!(c, '\u{200b}'..='\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}' | '\u{feff}');
+            if c.is_control() || bidi {
+                c.escape_unicode().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
 }
 
 fn pos(loc: &Location) -> SourcePos {
@@ -132,7 +159,7 @@ type Res<T> = Result<T, ScenarioError>;
 
 impl Checker<'_> {
     fn err(&self, loc: &Location, field: &str, message: impl Into<String>) -> ScenarioError {
-        ScenarioError::invalid(self.file, pos(loc), field, message)
+        ScenarioError::invalid(self.file, pos(loc), field, printable(&message.into()))
     }
 
     fn finite(&self, v: &SNum, field: &str) -> Res<f64> {
