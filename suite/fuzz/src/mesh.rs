@@ -295,12 +295,9 @@ fn mutate(ext: &str, bytes: &mut Vec<u8>, rng: &mut ChaCha8Rng) -> &'static str 
                 bytes.drain(lines[k]..end);
             } else {
                 let line = bytes[lines[k]..end].to_vec();
-                for _ in 0..rng.random_range(1..100) {
-                    if bytes.len() + line.len() > MAX_INPUT_BYTES {
-                        break;
-                    }
-                    bytes.splice(end..end, line.iter().copied());
-                }
+                let fit = (MAX_INPUT_BYTES.saturating_sub(bytes.len())) / line.len().max(1);
+                let times = rng.random_range(1..100).min(fit);
+                bytes.splice(end..end, line.repeat(times));
             }
             "lines dropped or repeated"
         }

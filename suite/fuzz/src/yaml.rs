@@ -411,7 +411,9 @@ fn mutate_text(bytes: &mut Vec<u8>, rng: &mut ChaCha8Rng) -> &'static str {
                 1 => format!("{}1{}", "{a: ".repeat(depth), "}".repeat(depth)),
                 _ => {
                     let mut s = String::from("\n");
-                    for d in 0..depth.min(5_000) {
+                    // Block nesting costs its depth squared in indentation: 400 levels is
+                    // 160 kB, past serde-saphyr's limits and within the input bound.
+                    for d in 0..depth.min(400) {
                         s.push_str(&" ".repeat(2 * d + 2));
                         s.push_str("-\n");
                     }
