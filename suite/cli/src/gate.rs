@@ -201,6 +201,14 @@ fn read_results(paths: &[PathBuf]) -> anyhow::Result<Vec<Facts>> {
             ))
             .into());
         }
+        if r.termination == sim::Termination::Interrupted {
+            return Err(BadInput::msg(format!(
+                "{}: an interrupted run ({}); fly it again to gate it",
+                file.display(),
+                r.termination_detail
+            ))
+            .into());
+        }
         let f = Facts::of(file, &r);
         if let Some(other) = out.iter().find(|o| o.key() == f.key()) {
             return Err(BadInput::msg(format!(

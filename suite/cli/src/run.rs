@@ -191,6 +191,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    // Before the log file exists: a signal from then on ends the episode, never the process.
+    let stop = interrupt_flag()?;
     let mut recorder: Box<dyn sim::Recorder> = if args.record.is_some() || args.live {
         let options = McapOptions {
             point_stride: args.record_point_stride.max(1),
@@ -213,7 +215,6 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         Box::new(sim::NullRecorder)
     };
     let mut shadow = args.shadow.map(|k| k.planner(seed)).transpose()?;
-    let stop = interrupt_flag()?;
     let mut extras = watching(&mut shadow);
     extras.interrupt = Some(&*stop);
     let result = sim::run_episode_with(

@@ -71,11 +71,7 @@ fn sigkill_mid_episode_leaves_no_partial_result() {
         let status = child.wait().unwrap();
         assert!(!status.success());
         let episode = tmp.path().join("run/episode.json");
-        if episode.exists() {
-            // Only possible if the episode had ended: then the file must be whole.
-            let bytes = std::fs::read(&episode).unwrap();
-            serde_json::from_slice::<serde_json::Value>(&bytes).unwrap();
-        }
+        // A 600 s mission takes minutes: killed within 2.5 s of flying, it has no result.
         assert!(
             !episode.exists(),
             "killed after {wait_ms} ms: no result expected yet"
@@ -119,4 +115,15 @@ fn sigint_ends_the_episode_as_interrupted_with_a_whole_result() {
     // The log was finished and renamed into place.
     assert!(tmp.path().join("run.mcap").exists());
     assert!(!tmp.path().join("run.mcap.part").exists());
+    // An interrupted run is not a result to gate.
+    let gate = Command::new(env!("CARGO_BIN_EXE_tunnelbench"))
+        .arg("gate")
+        .arg(tmp.path().join("run"))
+        .arg("--baseline")
+        .arg(repo().join("baselines/ci.yaml"))
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&gate.stderr);
+    assert_eq!(gate.status.code(), Some(2), "{said}");
+    assert!(said.contains("an interrupted run"), "{said}");
 }

@@ -138,27 +138,17 @@ struct ClassTally {
 
 type Tallies = BTreeMap<String, ClassTally>;
 
-fn tallies_json(t: &Tallies) -> String {
-    let v: serde_json::Map<String, serde_json::Value> = t
-        .iter()
-        .map(|(k, c)| {
-            (
-                k.clone(),
-                serde_json::json!([c.accepted, c.refused, c.sample]),
-            )
-        })
-        .collect();
-    serde_json::Value::Object(v).to_string()
-}
-
-fn merge_tallies(into: &mut Tallies, json: &str) {
-    let Ok(serde_json::Value::Object(m)) = serde_json::from_str::<serde_json::Value>(json) else {
+/// Count one "V" line: `["a", class]` or `["r", class, sample or null]`.
+fn tally(into: &mut Tallies, json: &str) {
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(json) else {
         return;
     };
-    for (k, v) in m {
-        let e = into.entry(k).or_default();
-        e.accepted += v[0].as_u64().unwrap_or(0);
-        e.refused += v[1].as_u64().unwrap_or(0);
+    let class = v[1].as_str().unwrap_or("none").to_string();
+    let e = into.entry(class).or_default();
+    if v[0] == "a" {
+        e.accepted += 1;
+    } else {
+        e.refused += 1;
         if e.sample.is_none() {
             e.sample = v[2].as_str().map(str::to_string);
         }
@@ -173,14 +163,16 @@ fn injected(c: &Common) -> Option<(String, u64)> {
 }
 
 #[allow(clippy::unwrap_used)] // the injected failures are on purpose
-fn inject(kind: &str) {
+fn inject(kind: &str, over_bound: usize) {
     match kind {
         "panic" => panic!("injected panic"),
         "hang" => loop {
             std::thread::sleep(Duration::from_secs(1));
         },
         "alloc" => {
-            let v: Vec<u8> = Vec::with_capacity(usize::MAX / 4);
+            // Just over the campaign's bound (which the system would grant): only the cap
+            // refuses it.
+            let v = vec![1u8; over_bound];
             std::hint::black_box(v);
         }
         "stack" => {
@@ -203,61 +195,61 @@ fn worker(a: &WorkerArgs) -> anyhow::Result<i32> {
     let bound = c.memory_limit_mib.saturating_mul(1 << 20);
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
-    let mut tallies = Tallies::new();
+    let mut sampled = std::collections::HashSet::new();
     for i in a.from..a.to {
         writeln!(out, "G {i}")?;
         out.flush()?;
-        let input = make_input(c, corpus.as_ref(), i);
+        let input = match std::panic::catch_unwind(|| make_input(c, corpus.as_ref(), i)) {
+            Ok(input) => input,
+            Err(payload) => {
+                let why = format!(
+                    "panic while making the input (a fuzzer bug): {}",
+                    panic_text(&*payload)
+                );
+                writeln!(out, "F {i} {}", serde_json::Value::String(why))?;
+                continue;
+            }
+        };
         writeln!(out, "S {i}")?;
         out.flush()?;
-        let class = input
-            .mutations
-            .first()
-            .copied()
-            .unwrap_or("none")
-            .to_string();
+        let class = input.mutations.first().copied().unwrap_or("none");
         let _ = ALLOC.set_limit(ALLOC.allocated().saturating_add(bound));
         let verdict = std::panic::catch_unwind(|| {
             if let Some((k, at)) = &inject_at
                 && *at == i
             {
-                inject(k);
+                inject(k, bound + (16 << 20));
             }
             target::judge(c.target, &input)
         });
         let _ = ALLOC.set_limit(usize::MAX);
-        let e = tallies.entry(class).or_default();
         match verdict {
-            Ok(Verdict::Accepted) => e.accepted += 1,
+            Ok(Verdict::Accepted) => writeln!(out, "V {}", serde_json::json!(["a", class]))?,
             Ok(Verdict::Refused(line)) => {
-                e.refused += 1;
-                e.sample.get_or_insert(line);
+                // One refusal line per class and worker is enough for the report.
+                let sample = sampled.insert(class).then_some(line);
+                writeln!(out, "V {}", serde_json::json!(["r", class, sample]))?;
             }
             Ok(Verdict::Failure(why)) => {
                 writeln!(out, "F {i} {}", serde_json::Value::String(why))?;
             }
             Err(payload) => {
-                let msg = payload
-                    .downcast_ref::<&str>()
-                    .map(|s| s.to_string())
-                    .or_else(|| payload.downcast_ref::<String>().cloned())
-                    .unwrap_or_else(|| "a panic without a message".into());
-                writeln!(
-                    out,
-                    "F {i} {}",
-                    serde_json::Value::String(format!("panic: {msg}"))
-                )?;
+                let why = format!("panic: {}", panic_text(&*payload));
+                writeln!(out, "F {i} {}", serde_json::Value::String(why))?;
             }
         }
-        if (i + 1 - a.from).is_multiple_of(256) {
-            writeln!(out, "T {}", tallies_json(&tallies))?;
-            tallies.clear();
-        }
     }
-    writeln!(out, "T {}", tallies_json(&tallies))?;
     writeln!(out, "E")?;
     out.flush()?;
     Ok(0)
+}
+
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into())
 }
 
 /// One failing input, re-made and saved.
@@ -408,7 +400,7 @@ fn run(r: &RunArgs) -> anyhow::Result<i32> {
                                 failures.push(save_failure(r, corpus.as_ref(), i, &why)?);
                             }
                         }
-                        "T" => merge_tallies(&mut tallies, rest),
+                        "V" => tally(&mut tallies, rest),
                         "E" => {
                             if current.is_some() {
                                 done += 1;
@@ -455,7 +447,14 @@ fn run(r: &RunArgs) -> anyhow::Result<i32> {
                 death_reason(status, &stderr)
             );
         };
-        let why = died.unwrap_or_else(|| death_reason(status, &stderr));
+        let why = died.unwrap_or_else(|| {
+            let reason = death_reason(status, &stderr);
+            if making {
+                format!("while making the input (a fuzzer bug): {reason}")
+            } else {
+                reason
+            }
+        });
         failures.push(save_failure(r, corpus.as_ref(), at, &why)?);
         done += 1;
         next = at + 1;

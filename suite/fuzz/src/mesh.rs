@@ -242,15 +242,18 @@ fn mutate(ext: &str, bytes: &mut Vec<u8>, rng: &mut ChaCha8Rng) -> &'static str 
             if ext == "stl" && !bytes.starts_with(b"solid") && bytes.len() >= 84 {
                 bytes[80..84].copy_from_slice(&huge.to_le_bytes());
             } else if ext == "ply" {
-                let header = String::from_utf8_lossy(&bytes[..start]).into_owned();
-                let which = if rng.random_range(0..2) == 0 {
-                    "element vertex "
+                let which: &[u8] = if rng.random_range(0..2) == 0 {
+                    b"element vertex "
                 } else {
-                    "element face "
+                    b"element face "
                 };
-                if let Some(p) = header.find(which) {
+                let header = &bytes[..start];
+                if let Some(p) = header.windows(which.len()).position(|w| w == which) {
                     let s = p + which.len();
-                    let e = header[s..].find('\n').map_or(header.len(), |e| s + e);
+                    let e = header[s..]
+                        .iter()
+                        .position(|&b| b == b'\n')
+                        .map_or(header.len(), |e| s + e);
                     bytes.splice(s..e, huge.to_string().into_bytes());
                 }
             } else {

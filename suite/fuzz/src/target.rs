@@ -31,7 +31,7 @@ pub fn judge(target: Target, input: &Input) -> Verdict {
 }
 
 fn scenario_verdict(bytes: &[u8]) -> Verdict {
-    let lines = yaml_lines(bytes);
+    let lines = scenario::limits::yaml_lines(bytes);
     match scenario::parse_bytes(bytes, Path::new(INPUT_NAME)) {
         Ok(s) => {
             let finite = s.start.position_m.iter().all(|c| c.is_finite())
@@ -84,17 +84,6 @@ fn mesh_verdict(ext: &str, bytes: &[u8]) -> Verdict {
         Err(m) if m.trim().is_empty() => Verdict::Failure("an empty error message".into()),
         Err(m) => Verdict::Refused(first_line(&m)),
     }
-}
-
-/// Lines as YAML counts them: LF, CR LF and a lone CR each end one.
-fn yaml_lines(bytes: &[u8]) -> u64 {
-    let mut n = 1;
-    for (i, &b) in bytes.iter().enumerate() {
-        if b == b'\n' || (b == b'\r' && bytes.get(i + 1) != Some(&b'\n')) {
-            n += 1;
-        }
-    }
-    n
 }
 
 fn first_line(s: &str) -> String {

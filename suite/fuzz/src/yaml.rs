@@ -90,7 +90,8 @@ const ODD_NUMBER_TEXT: &[&str] = &[
     "0x1F", "0o17", "1_000", "1e", "--1", "1.2.3", "~", "''", "\"5\"", "5e-400", "1e+", "+",
 ];
 
-/// Largest input made [bytes]: just past the scenario file limit, so the limit is exercised.
+/// Largest input made [bytes]: a little past the scenario file limit, which a repeated body can
+/// reach (rarely; `scripts/bad_inputs.py` checks the limit itself).
 pub const MAX_INPUT_BYTES: usize = scenario::limits::MAX_SCENARIO_FILE_BYTES as usize + 4096;
 
 /// Make input `index` of campaign `seed`.

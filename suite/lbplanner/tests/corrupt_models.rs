@@ -3,37 +3,15 @@
 //! and what was expected, or (NaN) by the choice with an error; none panics or flies silently.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use lbplanner::{Backend, ModelError, OnnxPolicy, choose, policy::INPUT_LEN};
-use prost::Message;
-use tract_onnx::pb;
 
-fn shipped() -> Vec<u8> {
-    std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lbplanner.onnx"))
-        .unwrap()
-}
+mod common;
+use common::corrupt::{nan_weight, renamed_input, shipped, wrong_shape};
 
 fn load(bytes: &[u8]) -> Result<OnnxPolicy, ModelError> {
     OnnxPolicy::from_bytes(bytes, &PathBuf::from("bad.onnx"), Backend::Tract)
-}
-
-fn edited(edit: impl FnOnce(&mut pb::ModelProto)) -> Vec<u8> {
-    let mut m = pb::ModelProto::decode(&shipped()[..]).unwrap();
-    edit(&mut m);
-    m.encode_to_vec()
-}
-
-fn input_dims(m: &mut pb::ModelProto) -> &mut Vec<pb::tensor_shape_proto::Dimension> {
-    let graph = m.graph.as_mut().unwrap();
-    let input = graph
-        .input
-        .iter_mut()
-        .find(|i| i.name == "range_images")
-        .unwrap();
-    match input.r#type.as_mut().unwrap().value.as_mut().unwrap() {
-        pb::type_proto::Value::TensorType(t) => &mut t.shape.as_mut().unwrap().dim,
-    }
 }
 
 #[test]
@@ -96,31 +74,13 @@ fn flipped_bytes_are_refused_or_load_a_model_that_runs_without_panicking() {
 
 #[test]
 fn a_renamed_input_is_refused_naming_the_tensor_and_the_contract() {
-    let b = edited(|m| {
-        let g = m.graph.as_mut().unwrap();
-        for n in &mut g.node {
-            for i in &mut n.input {
-                if i == "range_images" {
-                    *i = "images".into();
-                }
-            }
-        }
-        g.input
-            .iter_mut()
-            .find(|i| i.name == "range_images")
-            .unwrap()
-            .name = "images".into();
-    });
-    let e = load(&b).err().unwrap().to_string();
+    let e = load(&renamed_input(&shipped())).err().unwrap().to_string();
     assert!(e.contains("range_images") && e.contains("images"), "{e}");
 }
 
 #[test]
 fn a_wrong_input_shape_is_refused_with_expected_and_found() {
-    let b = edited(|m| {
-        input_dims(m)[3].value = Some(pb::tensor_shape_proto::dimension::Value::DimValue(91));
-    });
-    match load(&b) {
+    match load(&wrong_shape(&shipped())) {
         Err(ModelError::Contract {
             kind,
             tensor,
@@ -142,24 +102,7 @@ fn a_wrong_input_shape_is_refused_with_expected_and_found() {
 /// so the outputs cannot show them; the load refuses them, naming the tensor.
 #[test]
 fn nan_weights_are_refused_at_load_naming_the_tensor() {
-    let mut named = String::new();
-    let b = edited(|m| {
-        let t = m
-            .graph
-            .as_mut()
-            .unwrap()
-            .initializer
-            .iter_mut()
-            .rev()
-            .find(|t| t.data_type == pb::tensor_proto::DataType::Float as i32)
-            .unwrap();
-        named = t.name.clone();
-        if t.raw_data.is_empty() {
-            t.float_data[0] = f32::NAN;
-        } else {
-            t.raw_data[..4].copy_from_slice(&f32::NAN.to_le_bytes());
-        }
-    });
+    let (b, named) = nan_weight(&shipped());
     match load(&b) {
         Err(e @ ModelError::Contract { .. }) => {
             let text = e.to_string();

@@ -1,13 +1,14 @@
 //! Limits that protect the machine: how big a scenario, its mesh and the world it describes
-//! may be. Validation refuses a world over a limit with the estimate and the limit, before
-//! anything is built, so no scenario can reach the OOM killer.
+//! may be. Validation refuses a tunnel world over a limit with the estimate and the limit
+//! before anything is built; mesh files are bounded by size and declared counts before parsing.
 
 /// Largest scenario file read [bytes] (the shipped ones are under 10 kB).
 pub const MAX_SCENARIO_FILE_BYTES: u64 = 4 << 20;
 /// Largest mesh file read [bytes].
-pub const MAX_MESH_FILE_BYTES: u64 = 256 << 20;
-/// Most triangles a mesh file may hold.
-pub const MAX_MESH_TRIANGLES: usize = 10_000_000;
+pub const MAX_MESH_FILE_BYTES: u64 = 128 << 20;
+/// Most triangles a mesh file may hold (checked against the header's declared counts before
+/// parsing, where the format declares them: PLY, binary STL).
+pub const MAX_MESH_TRIANGLES: usize = 4_000_000;
 /// Most triangles meshing a tunnel graph may make before simplifying (the mine makes about
 /// 2 million at its 0.1 m resolution).
 pub const MAX_MESHING_TRIANGLES: f64 = 40e6;
@@ -38,4 +39,30 @@ pub fn human_bytes(b: f64) -> String {
         u += 1;
     }
     format!("{v:.1} {}", UNITS[u])
+}
+
+/// The bytes of `path`, reading at most `limit` + 1 of them (a FIFO or a device has no size to
+/// check first); `Err(size)` when there are more than `limit`.
+pub fn read_at_most(path: &std::path::Path, limit: u64) -> std::io::Result<Result<Vec<u8>, u64>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?
+        .take(limit + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        let size = std::fs::metadata(path).map_or(limit + 1, |m| m.len().max(limit + 1));
+        return Ok(Err(size));
+    }
+    Ok(Ok(bytes))
+}
+
+/// The line `bytes` end on, counted as YAML counts them: LF, CR LF and a lone CR each end one.
+pub fn yaml_lines(bytes: &[u8]) -> u64 {
+    let mut n = 1;
+    for (i, &b) in bytes.iter().enumerate() {
+        if b == b'\n' || (b == b'\r' && bytes.get(i + 1) != Some(&b'\n')) {
+            n += 1;
+        }
+    }
+    n
 }

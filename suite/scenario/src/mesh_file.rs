@@ -79,17 +79,14 @@ pub fn load_mesh(
         return Err(err(format!("{shown}; allowed are .obj, .stl and .ply")));
     }
     let limit = crate::limits::MAX_MESH_FILE_BYTES;
-    if let Ok(meta) = std::fs::metadata(mesh)
-        && meta.len() > limit
-    {
-        return Err(err(format!(
-            "the file is {} bytes; mesh files are limited to {limit} bytes ({})",
-            meta.len(),
-            crate::limits::human_bytes(limit as f64)
-        )));
-    }
-    let bytes = match std::fs::read(mesh) {
-        Ok(b) => b,
+    let bytes = match crate::limits::read_at_most(mesh, limit) {
+        Ok(Ok(b)) => b,
+        Ok(Err(size)) => {
+            return Err(err(format!(
+                "the file is {size} bytes; mesh files are limited to {limit} bytes ({})",
+                crate::limits::human_bytes(limit as f64)
+            )));
+        }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             return Err(err(
                 "file not found (paths are relative to the scenario file's folder)".to_string(),
@@ -175,6 +172,15 @@ fn read_obj(bytes: &[u8]) -> Result<RawMesh, String> {
 }
 
 fn read_stl(bytes: &[u8]) -> Result<RawMesh, String> {
+    if !bytes.starts_with(b"solid") && bytes.len() >= 84 {
+        let declared = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
+        let limit = crate::limits::MAX_MESH_TRIANGLES;
+        if declared > limit {
+            return Err(format!(
+                "the binary STL header declares {declared} facets; meshes are limited to {limit} triangles"
+            ));
+        }
+    }
     let mut reader = Cursor::new(bytes);
     let indexed = stl_io::read_stl(&mut reader).map_err(|e| e.to_string())?;
     let positions: Vec<[f64; 3]> = indexed
@@ -281,13 +287,23 @@ fn check_ply_counts(bytes: &[u8]) -> Result<(), String> {
         }
     }
     let mut least: u128 = 0;
+    let most = crate::limits::MAX_MESH_TRIANGLES as u128;
     for (name, n, size, props) in &elements {
         if *n > 0 && *props == 0 {
             return Err(format!(
                 "element `{name}` declares {n} entries but no properties"
             ));
         }
+        if *n > most {
+            return Err(format!(
+                "element `{name}` declares {n} entries; meshes are limited to {most} triangles"
+            ));
+        }
         least = least.saturating_add(n.saturating_mul(*size));
+    }
+    if !binary {
+        // The last ASCII value needs no separator after it.
+        least = least.saturating_sub(1);
     }
     if least > payload {
         let counts: Vec<String> = elements
@@ -464,9 +480,15 @@ mod tests {
         let e =
             parse_mesh_bytes("ply", no_props.as_bytes(), &MeshTransform::default()).unwrap_err();
         assert!(e.contains("no properties"), "{e}");
-        let huge = "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n";
-        let e = parse_mesh_bytes("ply", huge.as_bytes(), &MeshTransform::default()).unwrap_err();
+        let short = "ply\nformat ascii 1.0\nelement vertex 3000000\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n";
+        let e = parse_mesh_bytes("ply", short.as_bytes(), &MeshTransform::default()).unwrap_err();
         assert!(e.contains("only 6 bytes follow"), "{e}");
+        let huge = short.replace("3000000", "1000000000");
+        let e = parse_mesh_bytes("ply", huge.as_bytes(), &MeshTransform::default()).unwrap_err();
+        assert!(e.contains("limited to 4000000 triangles"), "{e}");
+        // A valid ASCII file whose last value has no newline after it still loads its counts.
+        let one = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0";
+        assert!(check_ply_counts(one.as_bytes()).is_ok());
     }
 
     /// A unit cube [0,1]^3 as 8 corners and 12 triangles, outward counter-clockwise.

@@ -32,11 +32,9 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         file: path.to_path_buf(),
         source,
     };
-    let size = std::fs::metadata(path).map_err(io)?.len();
-    if size > limits::MAX_SCENARIO_FILE_BYTES {
-        return Err(too_big(path, size));
-    }
-    let bytes = std::fs::read(path).map_err(io)?;
+    let bytes = limits::read_at_most(path, limits::MAX_SCENARIO_FILE_BYTES)
+        .map_err(io)?
+        .map_err(|size| too_big(path, size))?;
     parse_bytes(&bytes, path)
 }
 
@@ -74,8 +72,11 @@ pub fn parse_bytes(bytes: &[u8], path: &Path) -> Result<Scenario, ScenarioError>
         Ok(text) => parse_str(text, path),
         Err(e) => {
             let good = &bytes[..e.valid_up_to()];
-            let line = good.iter().filter(|&&b| b == b'\n').count() as u64 + 1;
-            let line_start = good.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+            let line = limits::yaml_lines(good);
+            let line_start = good
+                .iter()
+                .rposition(|&b| b == b'\n' || b == b'\r')
+                .map_or(0, |i| i + 1);
             let column = String::from_utf8_lossy(&good[line_start..]).chars().count() as u64 + 1;
             Err(ScenarioError::Syntax {
                 file: path.to_path_buf(),

@@ -1,0 +1,2 @@
+//! Helpers shared by the integration tests (and the `corrupt_models` example).
+pub mod corrupt;
