@@ -47,11 +47,17 @@ def scenarios():
         ("not UTF-8", "latin1.yaml", (HEAD + "name: galer\xeda\n" + TWO_NODES + SEG).encode("latin-1")),
         ("UTF-16", "utf16.yaml", b"\xff\xfe" + good.encode("utf-16-le")),
         ("deep nesting", "deep.yaml", (HEAD + TWO_NODES + "    - " + "[" * 100000 + "]" * 100000 + "\n").encode()),
-        ("alias bomb", "bomb.yaml", ("a: &a [1,1,1,1,1,1,1,1,1]\n" + "".join(
-            f"b{i}: &b{i} [{', '.join(['*' + ('a' if i == 0 else f'b{i-1}')] * 9)}]\n" for i in range(12)
-        ) + good).encode()),
+        ("alias bomb (9^12 nodes in segments)", "bomb.yaml", (HEAD + TWO_NODES + "    - " + bomb(11) + "\n").encode()),
         ("no world", "no-world.yaml", HEAD.encode()),
     ]
+
+
+def bomb(levels):
+    """Nested flow lists where each level repeats the previous one nine times by alias."""
+    text = "&l0 [1, 1, 1, 1, 1, 1, 1, 1, 1]"
+    for k in range(1, levels + 1):
+        text = f"&l{k} [{text}, " + ", ".join([f"*l{k-1}"] * 8) + "]"
+    return text
 
 
 def binary_stl(triangles, declared=None):

@@ -78,7 +78,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 1.0, requires = "live")]
     pub live_speed: f64,
     /// Mission budget [s] (default: the scenario's).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub budget_s: Option<f64>,
     /// How planning time is charged to the mission: measured, none, or a fixed number of seconds.
     #[arg(long, default_value = "measured", value_parser = parse_charge)]
@@ -129,6 +129,10 @@ pub fn watching(shadow: &mut Option<Box<dyn Planner>>) -> sim::Extras<'_> {
 pub fn check_budget(budget_s: Option<f64>) -> anyhow::Result<()> {
     if budget_s.is_some_and(|b| !(b > 0.0)) {
         return Err(BadInput::msg("--budget-s must be > 0").into());
+    }
+    let most = scenario::limits::MAX_MISSION_BUDGET_S;
+    if budget_s.is_some_and(|b| b > most) {
+        return Err(BadInput::msg(format!("--budget-s must be at most {most} s (one day)")).into());
     }
     Ok(())
 }

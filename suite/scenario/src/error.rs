@@ -7,12 +7,12 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// The file could not be read at all.
-    #[error("{}: cannot read the file: {source}", file.display())]
+    #[error("{}: cannot read the file: {error}", file.display())]
     Io {
         /// The scenario or mesh file.
         file: PathBuf,
-        /// What the OS said.
-        source: std::io::Error,
+        /// What the OS said (in the message, not as a chained source, so it is said once).
+        error: std::io::Error,
     },
     /// The YAML does not parse or does not match the schema (unknown key, wrong type, ...).
     #[error("{}:{line}:{column}: {message}", file.display())]
@@ -60,10 +60,16 @@ impl ScenarioError {
         field: impl Into<String>,
         message: impl Into<String>,
     ) -> Self {
+        // A problem of the whole document (no world at all, say) points at its start.
+        let (line, column) = if pos.line == 0 {
+            (1, 1)
+        } else {
+            (pos.line, pos.column)
+        };
         ScenarioError::Invalid {
             file: file.into(),
-            line: pos.line,
-            column: pos.column,
+            line,
+            column,
             field: field.into(),
             message: message.into(),
         }

@@ -28,9 +28,9 @@ pub const MAX_SLOPE_DEG: f64 = 45.0;
 
 /// Read, parse and check the scenario file at `path`, loading any mesh it names.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-    let io = |source| ScenarioError::Io {
+    let io = |error| ScenarioError::Io {
         file: path.to_path_buf(),
-        source,
+        error,
     };
     let bytes = limits::read_at_most(path, limits::MAX_SCENARIO_FILE_BYTES)
         .map_err(io)?

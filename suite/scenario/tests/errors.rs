@@ -320,7 +320,7 @@ fn both_tunnels_and_mesh() {
 
 #[test]
 fn neither_tunnels_nor_mesh() {
-    let m = invalid("", 0, 0, "tunnels");
+    let m = invalid("", 1, 1, "tunnels");
     assert!(m.contains("exactly one"), "{m}");
 }
 
