@@ -173,6 +173,8 @@ def main():
         for cls, args in flags:
             shown = " ".join(x if not x.startswith(tmp) else "…" for x in args)
             rows.append(row(cls, [tb] + args, shown))
+        # Temporary paths change from run to run: show the files by name.
+        rows = [r.replace(tmp + "/", "") for r in rows]
     head = (
         "# Bad inputs and what tunnelbench says\n\n"
         "Written by `python3 scripts/bad_inputs.py`, which runs the binary on one input of each class; "
