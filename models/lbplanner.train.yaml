@@ -22,8 +22,8 @@ collect:
     - scenarios/train/combo-narrowing-branch-rubble.yaml
     - scenarios/train/combo-turn-decline-side-drift.yaml
     - scenarios/train/combo-turn-incline-branch.yaml
-  # Two seeds per world: with the DAgger round below the whole command fits its 2-hour budget
-  # on a 2-core machine (three seeds and two rounds projected to about 2.5 h).
+  # Two seeds per world: with the two DAgger rounds below the whole command fits its 2-hour
+  # budget on a 2-core machine (three seeds and two rounds projected to about 2.5 h).
   seeds: [1, 2]
   start_yaw_spread_deg: 30
   trigger_m: 2.0
@@ -42,6 +42,6 @@ train:
   seed: 1
 
 dagger:
-  rounds: 1
+  rounds: 2
   seeds: [1]
   epochs_per_round: 3
