@@ -1,6 +1,6 @@
 # The runs CI's gate accepts; rewrite with `tunnelbench gate RESULTS --update`.
 commits:
-- f2fc8ee4e5feb08d4881c01a0a13cfd723b65ae4
+- cf4c266d65314bd9d2e622d4c0fe3d82da616f8a
 builds:
 - debug opt-level 1, clippy-driver (MIR unoptimised)
 command: >-
@@ -26,11 +26,11 @@ runs:
   seed: 2
   compute_charge: none
   budget_s: null
-  model_hash: 7afbc9dc7eecd8f17bd887bc5d5e78ba4caec054f6c3f2f4ef77dc01443a32bd
+  model_hash: a537578c6946da575b86733f65f8f68a60fa28058140b08335caa28ec50c1bb4
   coverage: 1.0
-  e_r_flight_m3_s: 7.173233628998227
-  paths: 201
-  trajectory_hash: 588dff048e74ebbabd162f89ba37c3fd8be597abf1922519f4a5dfc223d156af
+  e_r_flight_m3_s: 7.107356212110733
+  paths: 143
+  trajectory_hash: f4e3ef834d905c7fdb9c7f64fb46422b723d09bd0fd77cfd2bbd8cca346ad66c
 - scenario: t-junction
   planner: gb
   seed: 1
@@ -46,19 +46,19 @@ runs:
   seed: 1
   compute_charge: none
   budget_s: null
-  model_hash: 7afbc9dc7eecd8f17bd887bc5d5e78ba4caec054f6c3f2f4ef77dc01443a32bd
+  model_hash: a537578c6946da575b86733f65f8f68a60fa28058140b08335caa28ec50c1bb4
   coverage: 1.0
-  e_r_flight_m3_s: 6.511556079461083
-  paths: 63
-  trajectory_hash: 5b895e43c74d28cc54e5140a3ce0d7d19d2c7abb768d5d8020b989a4ee9502af
+  e_r_flight_m3_s: 6.617830083075008
+  paths: 93
+  trajectory_hash: 9773a3062e8310de75c7839adef8113365fa3f3e9fa7350ccaa88f1c9e0bf21b
 timing_ratios:
 - scenario: square-circuit
   seed: 2
   slow: gb
   fast: lb
-  ratio: 28.774866447748224
+  ratio: 27.80573796598983
 - scenario: t-junction
   seed: 1
   slow: gb
   fast: lb
-  ratio: 30.684023673675522
+  ratio: 33.04966123559088
