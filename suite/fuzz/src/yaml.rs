@@ -137,88 +137,80 @@ pub fn input(corpus: &Corpus, rng: &mut ChaCha8Rng) -> Input {
     }
 }
 
-/// Paths to every node of `v` (keys and indices), for picking one at random.
-fn paths(v: &Value, here: &mut Vec<Step>, out: &mut Vec<Vec<Step>>) {
-    out.push(here.clone());
+/// What a node holds, as far as the mutations care.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Number,
+    String,
+    List,
+    Map,
+    Other,
+}
+
+/// One node of the tree: its JSON pointer (for `Value::pointer_mut`), its kind, and the key it
+/// stands under when its parent is a map.
+struct Node {
+    pointer: String,
+    kind: Kind,
+    key: Option<String>,
+}
+
+/// Every node of `v`, depth first, for picking one at random.
+fn nodes(v: &Value, pointer: &str, key: Option<&str>, out: &mut Vec<Node>) {
+    let kind = match v {
+        Value::Number(_) => Kind::Number,
+        Value::String(_) => Kind::String,
+        Value::Array(_) => Kind::List,
+        Value::Object(_) => Kind::Map,
+        Value::Bool(_) | Value::Null => Kind::Other,
+    };
+    out.push(Node {
+        pointer: pointer.to_string(),
+        kind,
+        key: key.map(str::to_string),
+    });
     match v {
         Value::Object(m) => {
             for (k, c) in m {
-                here.push(Step::Key(k.clone()));
-                paths(c, here, out);
-                here.pop();
+                let escaped = k.replace('~', "~0").replace('/', "~1");
+                nodes(c, &format!("{pointer}/{escaped}"), Some(k), out);
             }
         }
         Value::Array(a) => {
             for (i, c) in a.iter().enumerate() {
-                here.push(Step::Index(i));
-                paths(c, here, out);
-                here.pop();
+                nodes(c, &format!("{pointer}/{i}"), None, out);
             }
         }
         _ => {}
     }
 }
 
-#[derive(Debug, Clone)]
-enum Step {
-    Key(String),
-    Index(usize),
-}
-
-fn at<'a>(v: &'a mut Value, path: &[Step]) -> Option<&'a mut Value> {
-    let mut cur = v;
-    for s in path {
-        cur = match (s, cur) {
-            (Step::Key(k), Value::Object(m)) => m.get_mut(k)?,
-            (Step::Index(i), Value::Array(a)) => a.get_mut(*i)?,
-            _ => return None,
-        };
-    }
-    Some(cur)
-}
-
-fn get<'a>(v: &'a Value, path: &[Step]) -> Option<&'a Value> {
-    let mut cur = v;
-    for s in path {
-        cur = match (s, cur) {
-            (Step::Key(k), Value::Object(m)) => m.get(k)?,
-            (Step::Index(i), Value::Array(a)) => a.get(*i)?,
-            _ => return None,
-        };
-    }
-    Some(cur)
-}
-
-fn pick(
+/// A node chosen uniformly among those `want` keeps.
+fn pick<'a>(
     rng: &mut ChaCha8Rng,
-    all: &[Vec<Step>],
-    want: impl Fn(&[Step]) -> bool,
-) -> Option<Vec<Step>> {
-    let matching: Vec<&Vec<Step>> = all.iter().filter(|p| want(p)).collect();
+    all: &'a [Node],
+    want: impl Fn(&Node) -> bool,
+) -> Option<&'a Node> {
+    let matching: Vec<&Node> = all.iter().filter(|n| want(n)).collect();
     if matching.is_empty() {
         None
     } else {
-        Some(matching[rng.random_range(0..matching.len())].clone())
+        Some(matching[rng.random_range(0..matching.len())])
     }
 }
 
 fn mutate_tree(tree: &mut Value, rng: &mut ChaCha8Rng) -> &'static str {
     let mut all = Vec::new();
-    paths(tree, &mut Vec::new(), &mut all);
-    let snapshot = tree.clone();
-    let kind = |p: &[Step]| get(&snapshot, p);
+    nodes(tree, "", None, &mut all);
+    let is = |kind: Kind| move |n: &Node| n.kind == kind;
+    let not_root = |n: &Node| !n.pointer.is_empty();
     match rng.random_range(0..8) {
         0 | 1 => {
             // A number at or past a limit, or scaled far from its value.
-            let numbers: Vec<Vec<Step>> = all
-                .iter()
-                .filter(|p| kind(p).is_some_and(|v| v.is_number()))
-                .cloned()
-                .collect();
-            let Some(p) = pick(rng, &numbers, |_| true) else {
+            let Some(n) = pick(rng, &all, is(Kind::Number)) else {
                 return "tree: no number";
             };
-            if let Some(v) = at(tree, &p) {
+            if let Some(v) = tree.pointer_mut(&n.pointer) {
                 let x = v.as_f64().unwrap_or(1.0);
                 let y = match rng.random_range(0..3) {
                     0 => EDGE_NUMBERS[rng.random_range(0..EDGE_NUMBERS.len())],
@@ -231,10 +223,10 @@ fn mutate_tree(tree: &mut Value, rng: &mut ChaCha8Rng) -> &'static str {
         }
         2 => {
             // Another type where the schema wants this one.
-            let Some(p) = pick(rng, &all, |p| !p.is_empty()) else {
+            let Some(n) = pick(rng, &all, not_root) else {
                 return "tree: empty";
             };
-            if let Some(v) = at(tree, &p) {
+            if let Some(v) = tree.pointer_mut(&n.pointer) {
                 *v = match rng.random_range(0..6) {
                     0 => Value::String("abc".into()),
                     1 => Value::Bool(true),
@@ -248,22 +240,21 @@ fn mutate_tree(tree: &mut Value, rng: &mut ChaCha8Rng) -> &'static str {
         }
         3 => {
             // Drop a key (required ones included).
-            let Some(p) = pick(rng, &all, |p| matches!(p.last(), Some(Step::Key(_)))) else {
+            let Some(n) = pick(rng, &all, |n| n.key.is_some()) else {
                 return "tree: no key";
             };
-            if let (Some(Step::Key(k)), Some(Value::Object(m))) =
-                (p.last(), at(tree, &p[..p.len() - 1]))
-            {
+            let parent = &n.pointer[..n.pointer.rfind('/').unwrap_or(0)];
+            if let (Some(k), Some(Value::Object(m))) = (&n.key, tree.pointer_mut(parent)) {
                 m.remove(k);
             }
             "tree: key removed"
         }
         4 => {
             // A key misspelt, or one the schema does not have.
-            let Some(p) = pick(rng, &all, |p| kind(p).is_some_and(|v| v.is_object())) else {
+            let Some(n) = pick(rng, &all, is(Kind::Map)) else {
                 return "tree: no map";
             };
-            if let Some(Value::Object(m)) = at(tree, &p) {
+            if let Some(Value::Object(m)) = tree.pointer_mut(&n.pointer) {
                 let keys: Vec<String> = m.keys().cloned().collect();
                 if !keys.is_empty() && rng.random_range(0..2) == 0 {
                     let k = &keys[rng.random_range(0..keys.len())];
@@ -283,10 +274,10 @@ fn mutate_tree(tree: &mut Value, rng: &mut ChaCha8Rng) -> &'static str {
         }
         5 => {
             // A list emptied, cut, or grown to thousands of entries.
-            let Some(p) = pick(rng, &all, |p| kind(p).is_some_and(|v| v.is_array())) else {
+            let Some(n) = pick(rng, &all, is(Kind::List)) else {
                 return "tree: no list";
             };
-            if let Some(Value::Array(a)) = at(tree, &p) {
+            if let Some(Value::Array(a)) = tree.pointer_mut(&n.pointer) {
                 match rng.random_range(0..4) {
                     0 => a.clear(),
                     1 => {
@@ -307,10 +298,10 @@ fn mutate_tree(tree: &mut Value, rng: &mut ChaCha8Rng) -> &'static str {
         }
         6 => {
             // A string emptied, made huge, made of odd characters, or pointed elsewhere.
-            let Some(p) = pick(rng, &all, |p| kind(p).is_some_and(|v| v.is_string())) else {
+            let Some(n) = pick(rng, &all, is(Kind::String)) else {
                 return "tree: no string";
             };
-            if let Some(v) = at(tree, &p) {
+            if let Some(v) = tree.pointer_mut(&n.pointer) {
                 *v = Value::String(match rng.random_range(0..5) {
                     0 => String::new(),
                     1 => "x".repeat(20_000),
@@ -323,18 +314,18 @@ fn mutate_tree(tree: &mut Value, rng: &mut ChaCha8Rng) -> &'static str {
         }
         _ => {
             // Two subtrees swapped.
-            let (Some(a), Some(b)) = (
-                pick(rng, &all, |p| !p.is_empty()),
-                pick(rng, &all, |p| !p.is_empty()),
-            ) else {
+            let (Some(a), Some(b)) = (pick(rng, &all, not_root), pick(rng, &all, not_root)) else {
                 return "tree: empty";
             };
-            let (va, vb) = (kind(&a).cloned(), kind(&b).cloned());
+            let (va, vb) = (
+                tree.pointer(&a.pointer).cloned(),
+                tree.pointer(&b.pointer).cloned(),
+            );
             if let (Some(va), Some(vb)) = (va, vb) {
-                if let Some(x) = at(tree, &a) {
+                if let Some(x) = tree.pointer_mut(&a.pointer) {
                     *x = vb;
                 }
-                if let Some(x) = at(tree, &b) {
+                if let Some(x) = tree.pointer_mut(&b.pointer) {
                     *x = va;
                 }
             }
