@@ -275,6 +275,40 @@ pub struct Card<'a> {
     pub loss_png: PathBuf,
 }
 
+/// The card's line naming the model file and its blake3: written by [`write_card`], read by
+/// [`check_model`].
+fn model_line(model: &Path, hash: &str) -> String {
+    format!("- model file: `{}`, blake3 `{hash}`", model.display())
+}
+
+/// The model blake3 a card's text records, if it has the model line.
+fn recorded_model_hash(card: &str) -> Option<&str> {
+    card.lines().find_map(|l| {
+        let (_, rest) = l
+            .strip_prefix("- model file: `")?
+            .split_once("`, blake3 `")?;
+        rest.strip_suffix('`')
+    })
+}
+
+/// A model with a card beside it (`FILE.md`, as `train` writes it) must be the card's model:
+/// a flipped byte in the weights would otherwise fly a different policy without a word.
+pub fn check_model(model: &Path, hash: &str) -> Result<(), crate::BadInput> {
+    let card = model.with_extension("md");
+    let Ok(text) = std::fs::read_to_string(&card) else {
+        return Ok(()); // no card: a user's model, known by its hash in the results
+    };
+    match recorded_model_hash(&text) {
+        Some(r) if r != hash => Err(crate::BadInput::msg(format!(
+            "{}: blake3 {hash} is not the model its card {} records (blake3 {r}): the file is \
+             corrupt or was replaced; re-export it or pass a model without a card",
+            model.display(),
+            card.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// Writes the model card (Markdown) atomically.
 pub fn write_card(c: &Card<'_>) -> anyhow::Result<()> {
     let cfg = c.config;
@@ -295,12 +329,7 @@ pub fn write_card(c: &Card<'_>) -> anyhow::Result<()> {
             ""
         }
     );
-    let _ = writeln!(
-        s,
-        "- model file: `{}`, blake3 `{}`",
-        cfg.model.display(),
-        c.model_hash
-    );
+    let _ = writeln!(s, "{}", model_line(&cfg.model, &c.model_hash));
     let _ = writeln!(
         s,
         "- expert dataset: blake3 `{}`: {} recorded samples ({} after the ±{} column augmentation), {} candidate records, from {} worlds × seeds {:?}",
@@ -447,4 +476,17 @@ pub fn write_card(c: &Card<'_>) -> anyhow::Result<()> {
         c.config_file.display()
     );
     crate::run::write_atomic(&cfg.card, s.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_model_line_reads_back_its_hash() {
+        let line = model_line(Path::new("models/lbplanner.onnx"), "ab12");
+        let card = format!("# card\n\n{line}\n- expert dataset: blake3 `ffff`: ...\n");
+        assert_eq!(recorded_model_hash(&card), Some("ab12"));
+        assert_eq!(recorded_model_hash("# a card without the line\n"), None);
+    }
 }

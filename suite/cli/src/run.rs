@@ -352,7 +352,7 @@ impl PlannerSpec {
                     BadInput::at(format!("{}: cannot read the model", path.display()), e)
                 })?;
                 let hash = blake3::hash(&bytes).to_hex().to_string();
-                check_card(path, &hash)?;
+                crate::card::check_model(path, &hash)?;
                 spec.lb = Some(LbSpec {
                     config,
                     hash,
@@ -435,38 +435,6 @@ impl PlannerSpec {
                 return Err(BadInput::msg("--planner lb needs --model FILE.onnx").into());
             }
         })
-    }
-}
-
-/// A model with a card beside it (`FILE.md`, as `train` writes it) must be the card's model:
-/// a flipped byte in the weights would otherwise fly a different policy without a word.
-pub fn check_card(model: &Path, hash: &str) -> Result<(), BadInput> {
-    let card = model.with_extension("md");
-    let Ok(text) = std::fs::read_to_string(&card) else {
-        return Ok(()); // no card: a user's model, known by its hash in the results
-    };
-    let name = model
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let recorded = text
-        .lines()
-        .filter(|l| l.contains(&format!("{name}`")))
-        .find_map(|l| {
-            let rest = &l[l.find("blake3 `")? + "blake3 `".len()..];
-            let h = rest.get(..64)?;
-            h.bytes()
-                .all(|b| b.is_ascii_hexdigit())
-                .then(|| h.to_string())
-        });
-    match recorded {
-        Some(r) if r != hash => Err(BadInput::msg(format!(
-            "{}: blake3 {hash} is not the model its card {} records (blake3 {r}): the file is \
-             corrupt or was replaced; re-export it or pass a model without a card",
-            model.display(),
-            card.display()
-        ))),
-        _ => Ok(()),
     }
 }
 
