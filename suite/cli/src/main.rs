@@ -120,6 +120,11 @@ impl BadInput {
     }
 }
 
+/// The user stopped the command (SIGINT, SIGTERM) after it wrote what it had (exit status 130).
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted: {0}")]
+pub struct Interrupted(pub String);
+
 fn is_bad_input(e: &anyhow::Error) -> bool {
     e.chain().any(|c| c.is::<BadInput>())
 }
@@ -151,6 +156,10 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.is::<Interrupted>() => {
+            eprintln!("{e}");
+            ExitCode::from(130)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             if is_bad_input(&e) {

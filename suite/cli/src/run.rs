@@ -239,17 +239,17 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     write_results(&out, &result, args)?;
     println!("{}", summary_line(&result, &out));
     if result.termination == sim::Termination::Interrupted {
-        eprintln!(
-            "interrupted: the episode so far is written whole to {} (exit 130)",
+        return Err(crate::Interrupted(format!(
+            "the episode so far is written whole to {}",
             out.display()
-        );
-        std::process::exit(130);
+        ))
+        .into());
     }
     Ok(())
 }
 
-/// A flag SIGINT and SIGTERM set, so that `run` ends its episode as `interrupted` and writes
-/// what it has; a second signal exits at once (code 130), for a user who cannot wait.
+/// A flag SIGINT and SIGTERM set, so that `run` ends its episode as `interrupted`, writes what
+/// it has and exits with 130; a second signal exits at once (130), for a user who cannot wait.
 fn interrupt_flag() -> anyhow::Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
     use signal_hook::consts::{SIGINT, SIGTERM};
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
