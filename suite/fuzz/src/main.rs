@@ -385,14 +385,12 @@ fn run(r: &RunArgs) -> anyhow::Result<i32> {
                     let (tag, rest) = line.split_once(' ').unwrap_or((line.as_str(), ""));
                     match tag {
                         "G" => {
-                            if current.is_some() {
-                                done += 1;
-                            }
                             current = rest.parse().ok();
                             making = true;
                         }
                         "S" => making = false,
                         "F" => {
+                            done += 1;
                             let (i, why) = rest.split_once(' ').unwrap_or((rest, ""));
                             let why: String =
                                 serde_json::from_str(why).unwrap_or_else(|_| why.to_string());
@@ -400,27 +398,17 @@ fn run(r: &RunArgs) -> anyhow::Result<i32> {
                                 failures.push(save_failure(r, corpus.as_ref(), i, &why)?);
                             }
                         }
-                        "V" => tally(&mut tallies, rest),
-                        "E" => {
-                            if current.is_some() {
-                                done += 1;
-                            }
-                            current = None;
-                            finished = true;
+                        "V" => {
+                            done += 1;
+                            tally(&mut tallies, rest);
                         }
+                        "E" => finished = true,
                         _ => {}
                     }
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
                     let _ = child.kill();
-                    died = Some(if making {
-                        format!(
-                            "hang while making the input (a fuzzer bug): over {} ms",
-                            r.time_limit_ms
-                        )
-                    } else {
-                        format!("hang: no verdict within {} ms", r.time_limit_ms)
-                    });
+                    died = Some(format!("hang: no verdict within {} ms", r.time_limit_ms));
                     break;
                 }
                 Err(mpsc::RecvTimeoutError::Disconnected) => break,
@@ -447,14 +435,12 @@ fn run(r: &RunArgs) -> anyhow::Result<i32> {
                 death_reason(status, &stderr)
             );
         };
-        let why = died.unwrap_or_else(|| {
-            let reason = death_reason(status, &stderr);
-            if making {
-                format!("while making the input (a fuzzer bug): {reason}")
-            } else {
-                reason
-            }
-        });
+        let reason = died.unwrap_or_else(|| death_reason(status, &stderr));
+        let why = if making {
+            format!("while making the input (a fuzzer bug): {reason}")
+        } else {
+            reason
+        };
         failures.push(save_failure(r, corpus.as_ref(), at, &why)?);
         done += 1;
         next = at + 1;
