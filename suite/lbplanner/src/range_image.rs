@@ -439,10 +439,15 @@ impl Projector {
         ray_of_point: &[u32],
         table: &RayTable,
         cells: &mut [f32],
+        dense: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
         by_angle.clear();
         let lut = table.cells();
+        if points.len() == lut.len() && is_identity(ray_of_point) {
+            self.bin_every_ray(points, table, cells, dense, by_angle);
+            return;
+        }
         for (p, &ray) in points.iter().zip(ray_of_point) {
             // The kernel's squared range, term for term (the same bits).
             let r2 = (p.x * p.x + p.y * p.y) + p.z * p.z;
@@ -455,6 +460,93 @@ impl Projector {
             }
         }
         self.bin_by_angle(by_angle, None, cells);
+    }
+
+    /// [`Self::bin_by_ray`] for a scan with a return on every ray, in ray order: squared
+    /// ranges into `dense` (one vectorised pass), then per run of groups a minimum over the
+    /// groups, channel for channel (vectorised too), and one update per channel and run. The
+    /// same points reach the same cells as by the scatter, so the image is the same, bit for
+    /// bit (a minimum does not depend on the order it is taken in).
+    // As `bin_by_angle`: a function compiled for AVX2, called once the CPU is known to have it.
+    #[allow(unsafe_code)]
+    fn bin_every_ray(
+        &self,
+        points: &[Vec3],
+        table: &RayTable,
+        cells: &mut [f32],
+        dense: &mut Vec<f32>,
+        by_angle: &mut Vec<Vec3>,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the only feature `runs_avx2` is compiled for.
+            unsafe { self.runs_avx2(points, table, cells, dense, by_angle) };
+        } else {
+            self.runs_kernel(points, table, cells, dense, by_angle);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self.runs_kernel(points, table, cells, dense, by_angle);
+        self.bin_by_angle(by_angle, None, cells);
+    }
+
+    /// [`Self::runs_kernel`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn runs_avx2(
+        &self,
+        points: &[Vec3],
+        table: &RayTable,
+        cells: &mut [f32],
+        dense: &mut Vec<f32>,
+        by_angle: &mut Vec<Vec3>,
+    ) {
+        self.runs_kernel(points, table, cells, dense, by_angle);
+    }
+
+    /// The squared ranges and the per-run minima of [`Self::bin_every_ray`]; the points it
+    /// leaves to the kernel are pushed to `by_angle`.
+    #[inline(always)]
+    fn runs_kernel(
+        &self,
+        points: &[Vec3],
+        table: &RayTable,
+        cells: &mut [f32],
+        dense: &mut Vec<f32>,
+        by_angle: &mut Vec<Vec3>,
+    ) {
+        let lut = table.cells();
+        let g = table.group();
+        dense.clear();
+        // Points the kernel must decide (degenerate, NaN) do not take part in the minimum.
+        let mut degenerate = 0u32;
+        dense.extend(points.iter().map(|p| {
+            // The kernel's squared range, term for term (the same bits).
+            let r2 = (p.x * p.x + p.y * p.y) + p.z * p.z;
+            let ok = r2 >= MIN_BY_RAY_R2_M2;
+            degenerate += u32::from(!ok);
+            if ok { r2 } else { f32::INFINITY }
+        }));
+        // Then one group's running minimum.
+        dense.resize(points.len() + g, 0.0);
+        let (dense, acc) = dense.split_at_mut(points.len());
+        if degenerate > 0 {
+            by_angle.extend(points.iter().zip(lut).filter_map(|(p, &cell)| {
+                let r2 = (p.x * p.x + p.y * p.y) + p.z * p.z;
+                (cell != BY_ANGLE && !(r2 >= MIN_BY_RAY_R2_M2)).then_some(*p)
+            }));
+        }
+        for run in table.runs() {
+            let first = run.first_group as usize * g;
+            let rays = &dense[first..first + run.groups as usize * g];
+            run_minimum(rays, acc);
+            for (c, (&cell, &nearest)) in lut[first..first + g].iter().zip(acc.iter()).enumerate() {
+                if cell == BY_ANGLE {
+                    by_angle.extend((0..run.groups as usize).map(|k| points[first + k * g + c]));
+                } else if let Some(slot) = cells.get_mut(cell as usize) {
+                    keep_nearer(slot, nearest);
+                }
+            }
+        }
     }
 
     /// Normalised ranges of `cells` (squared, trash last) into `out` (`rows * cols` values).
@@ -491,6 +583,7 @@ impl Projector {
                     &rays.ray_of_point,
                     t,
                     cells,
+                    &mut scratch.dense,
                     &mut scratch.by_angle,
                 )
             }
@@ -510,6 +603,37 @@ impl Projector {
     }
 }
 
+/// The nearest squared range per channel over a run's groups: `rays` holds whole groups of
+/// `acc.len()` values, none NaN (degenerate points read infinity in `dense`).
+#[inline(always)]
+fn run_minimum(rays: &[f32], acc: &mut [f32]) {
+    match acc.len() {
+        16 => run_minimum_of::<16>(rays, acc),
+        32 => run_minimum_of::<32>(rays, acc),
+        g => {
+            acc.fill(f32::INFINITY);
+            for group in rays.chunks_exact(g) {
+                for (a, &d) in acc.iter_mut().zip(group) {
+                    *a = a.min(d);
+                }
+            }
+        }
+    }
+}
+
+/// [`run_minimum`] for groups of `G` rays, the running minimum held in registers (as a
+/// select on a slice, it became a masked store with AVX2, microcoded on AMD: 3x slower).
+#[inline(always)]
+fn run_minimum_of<const G: usize>(rays: &[f32], acc: &mut [f32]) {
+    let mut nearest = [f32::INFINITY; G];
+    for group in rays.chunks_exact(G) {
+        for (m, &d) in nearest.iter_mut().zip(group) {
+            *m = if d < *m { d } else { *m };
+        }
+    }
+    acc.copy_from_slice(&nearest);
+}
+
 /// Squared range below which a point is binned by angle, never by ray (1 mm) [m^2].
 const MIN_BY_RAY_R2_M2: f32 = 1e-6;
 
@@ -524,7 +648,19 @@ fn keep_nearer(c: &mut f32, d: f32) {
 #[derive(Debug, Clone, Default)]
 struct Scratch {
     cells: Vec<f32>,
+    /// Squared range per ray (the every-ray path).
+    dense: Vec<f32>,
     by_angle: Vec<Vec3>,
+}
+
+/// True when `rays` is `0, 1, 2, ...` (a return on every ray, in ray order); one vectorised
+/// pass, no early exit.
+fn is_identity(rays: &[u32]) -> bool {
+    rays.len() <= u32::MAX as usize
+        && rays
+            .iter()
+            .zip(0u32..)
+            .fold(true, |ok, (&r, i)| ok & (r == i))
 }
 
 /// Projects body-frame points with `cfg` (validates it; reuse a [`Projector`] in loops).
@@ -913,21 +1049,45 @@ mod tests {
         assert!(t.cells().iter().all(|&c| c == BY_ANGLE || c < 16 * 90));
     }
 
-    #[test]
-    fn a_window_bins_by_ray_to_the_image_of_the_angle_kernel() {
-        let rays = vlp16();
-        let mut bits = xorshift(0x2545_f491_4f6c_dd1d);
+    /// Ranges from 0 (a degenerate return) to beyond the maximum, NaN, and a fraction
+    /// `silent` of rays without a return.
+    fn test_ranges(n: usize, silent: f32, seed: u64) -> Vec<Option<f32>> {
+        let mut bits = xorshift(seed);
         let mut next = move || (bits() >> 40) as f32 / (1u64 << 24) as f32;
-        let pose = Pose::new(DVec3::new(3.0, -2.0, 1.0), 0.4);
-        // Ranges from 0 (a degenerate return) to beyond the maximum, a tenth of rays silent.
-        let ranges: Vec<Option<f32>> = (0..rays.len())
+        (0..n)
             .map(|i| match i % 97 {
                 0 => Some(0.0),
                 1 => Some(1e-4),
                 2 => Some(150.0),
-                _ => (next() > 0.1).then(|| 0.3 + 99.0 * next()),
+                3 => Some(f32::NAN),
+                _ => (next() >= silent).then(|| 0.3 + 99.0 * next()),
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn a_scan_with_every_ray_returned_bins_by_runs_to_the_image_of_the_angle_kernel() {
+        let rays = vlp16();
+        for seed in [1u64, 0x2545_f491_4f6c_dd1d, 77] {
+            let ranges = test_ranges(rays.len(), 0.0, seed);
+            let pose = Pose::new(DVec3::new(-1.0, 4.0, 0.5), -2.0);
+            let scan = Arc::new(scan_of(&rays, pose, |i| ranges[i]));
+            assert_eq!(scan.points_body.len(), rays.len());
+            let mut w = Window::new(cfg()).unwrap();
+            w.push(Arc::clone(&scan));
+            let by_runs = w.stack(&pose);
+            let by_angle = Projector::new(cfg()).unwrap().project_scan(&scan, &pose);
+            assert!(by_runs[0].as_slice() == by_angle.as_slice(), "seed {seed}");
+            assert_eq!(w.table.as_ref().map(RayTable::group), Some(16));
+        }
+    }
+
+    #[test]
+    fn a_window_bins_by_ray_to_the_image_of_the_angle_kernel() {
+        let rays = vlp16();
+        let pose = Pose::new(DVec3::new(3.0, -2.0, 1.0), 0.4);
+        // A tenth of rays silent: the scatter path.
+        let ranges = test_ranges(rays.len(), 0.1, 0x2545_f491_4f6c_dd1d);
         let scan = Arc::new(scan_of(&rays, pose, |i| ranges[i]));
         let mut w = Window::new(cfg()).unwrap();
         w.push(Arc::clone(&scan));

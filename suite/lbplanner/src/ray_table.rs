@@ -1,5 +1,10 @@
 //! The range-image cell of each ray of a sensor, so that a scan naming its rays is binned by
 //! index, with no trigonometry per point; rays within a hair of a cell edge stay with the kernel.
+//!
+//! A spinning LiDAR fires its lasers in groups (the VLP-16: 16 lasers per azimuth step), and
+//! neighbouring groups mostly fall in the same cells. The table finds that period and cuts the
+//! rays into runs of groups whose rays share their cells channel for channel, so a scan with a
+//! return on every ray is binned by a vector minimum over each run (no scatter per point).
 
 use std::f64::consts::{PI, TAU};
 use std::sync::Arc;
@@ -23,6 +28,67 @@ pub(crate) const EDGE_MARGIN_RAD: f64 = 1e-4;
 pub(crate) struct RayTable {
     directions: Arc<[Vec3]>,
     cells: Vec<u32>,
+    /// Rays per group (the period of `cells`; 1 when none was found).
+    group: usize,
+    /// Consecutive groups whose rays have the same cells, channel for channel.
+    runs: Vec<Run>,
+}
+
+/// Groups `first_group..first_group + groups` of a [`RayTable`]: ray `g * group + c` of the
+/// run has the cell of ray `first_group * group + c`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Run {
+    /// The run's first group.
+    pub(crate) first_group: u32,
+    /// Groups in the run (at least 1).
+    pub(crate) groups: u32,
+}
+
+/// The longest group period tried [rays] (a 128-laser sensor).
+const MAX_GROUP: usize = 128;
+
+/// The period of `cells` in rays: the smallest `g` dividing the ray count for which the most
+/// rays have the cell of the ray `g` before them (1 if no period repeats a quarter of them).
+fn group_period(cells: &[u32]) -> usize {
+    let n = cells.len();
+    let mut best = (1, 0usize);
+    for g in 1..=MAX_GROUP.min(n / 2) {
+        if !n.is_multiple_of(g) {
+            continue;
+        }
+        let same = cells
+            .iter()
+            .zip(&cells[g..])
+            .filter(|(a, b)| a == b)
+            .count();
+        if same > best.1 {
+            best = (g, same);
+        }
+    }
+    if best.1 * 4 >= n { best.0 } else { 1 }
+}
+
+/// Cuts `cells` (whole groups of `group` rays) into runs of groups with equal cells.
+fn runs_of(cells: &[u32], group: usize) -> Vec<Run> {
+    let mut runs: Vec<Run> = Vec::new();
+    for (g, rays) in cells.chunks_exact(group).enumerate() {
+        let g = g as u32;
+        match runs.last_mut() {
+            Some(run)
+                if {
+                    let first = run.first_group as usize * group;
+                    &cells[first..first + group] == rays
+                } =>
+            {
+                run.groups += 1
+            }
+            _ => runs.push(Run {
+                first_group: g,
+                groups: 1,
+            }),
+        }
+    }
+    runs
 }
 
 /// Distance from `u` to the nearest integer.
@@ -60,8 +126,15 @@ impl RayTable {
                 let col = (u_col.floor() as usize) % cfg.cols;
                 (u_row.floor() as usize * cfg.cols + col) as u32
             })
-            .collect();
-        RayTable { directions, cells }
+            .collect::<Vec<u32>>();
+        let group = group_period(&cells);
+        let runs = runs_of(&cells, group);
+        RayTable {
+            directions,
+            cells,
+            group,
+            runs,
+        }
     }
 
     /// True when this is the table of that very ray set (the same shared allocation).
@@ -73,6 +146,16 @@ impl RayTable {
     pub(crate) fn cells(&self) -> &[u32] {
         &self.cells
     }
+
+    /// Rays per group.
+    pub(crate) fn group(&self) -> usize {
+        self.group
+    }
+
+    /// The runs of groups with equal cells, in ray order, covering every ray.
+    pub(crate) fn runs(&self) -> &[Run] {
+        &self.runs
+    }
 }
 
 #[cfg(test)]
@@ -82,6 +165,47 @@ mod tests {
     fn dir(az_deg: f64, el_deg: f64) -> Vec3 {
         let (a, e) = (az_deg.to_radians(), el_deg.to_radians());
         glam::DVec3::new(e.cos() * a.cos(), e.cos() * a.sin(), e.sin()).as_vec3()
+    }
+
+    #[test]
+    fn the_vlp16_is_found_in_groups_of_16_and_cut_at_every_column_edge() {
+        let dirs: Arc<[Vec3]> = (0..1800)
+            .flat_map(|a| {
+                (0..16).map(move |ch| dir(f64::from(a) * 0.2, -15.0 + 2.0 * f64::from(ch)))
+            })
+            .collect();
+        let t = RayTable::new(dirs, &RangeImageConfig::default());
+        assert_eq!(t.group(), 16);
+        // 90 columns of 19 steps inside, and the 90 steps on the column edges alone.
+        assert_eq!(t.runs().len(), 180);
+        let mut next = 0;
+        for run in t.runs() {
+            assert_eq!(run.first_group, next, "runs cover every group in order");
+            next += run.groups;
+            let first = run.first_group as usize * 16;
+            for g in 0..run.groups as usize {
+                assert_eq!(
+                    t.cells()[first..first + 16],
+                    t.cells()[first + 16 * g..first + 16 * (g + 1)]
+                );
+            }
+            assert!(run.groups == 19 || (run.groups == 1 && t.cells()[first] == BY_ANGLE));
+        }
+        assert_eq!(next, 1800);
+    }
+
+    #[test]
+    fn a_ray_set_without_a_period_is_one_ray_per_group() {
+        // Channel-major: consecutive rays share cells, so runs still form, one ray wide.
+        let dirs: Arc<[Vec3]> = (0..16)
+            .flat_map(|ch| {
+                (0..1800).map(move |a| dir(f64::from(a) * 0.2, -15.0 + 2.0 * f64::from(ch)))
+            })
+            .collect();
+        let t = RayTable::new(dirs, &RangeImageConfig::default());
+        assert_eq!(t.group(), 1);
+        assert_eq!(t.runs().iter().map(|r| r.groups).sum::<u32>(), 28_800);
+        assert!(t.runs().len() < 16 * 90 * 2 + 16);
     }
 
     #[test]
