@@ -8,6 +8,10 @@
 //! element types or shapes differ is refused on load with the file, the tensor, and what was
 //! expected and found.
 //!
+//! Flying needs only `scores` and `offsets`: by default ([`Heads::Flight`]) the reconstruction
+//! head is cut from the graph before the engine sees it (the file is checked whole first), which
+//! removes about a third of tract's time per inference. [`Heads::All`] keeps it (parity checks).
+//!
 //! `ort` dispatches through one process-wide API table: the first [`OnnxPolicy`] of a process
 //! chooses the backend ([`Backend`]); asking for another one later is an error, not a silent
 //! switch.
@@ -119,8 +123,19 @@ pub struct PolicyOutputs {
     pub scores: [f32; OCTANTS],
     /// Octant offsets, rows [azimuth, elevation] [rad].
     pub offsets: [[f32; 2]; OCTANTS],
-    /// The reconstructed input, `INPUT_LEN` floats in input order.
-    pub reconstruction: Vec<f32>,
+    /// The reconstructed input, `INPUT_LEN` floats in input order ([`Heads::All`] only).
+    pub reconstruction: Option<Vec<f32>>,
+}
+
+/// Which of the network's heads a loaded session computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Heads {
+    /// `scores` and `offsets`, what flying reads; the training-only reconstruction head is cut
+    /// from the graph (the same two outputs, bit for bit: tested).
+    #[default]
+    Flight,
+    /// All three outputs.
+    All,
 }
 
 /// The backend this process runs, set by the first model loaded.
@@ -171,6 +186,7 @@ pub struct OnnxPolicy {
     session: Session,
     path: PathBuf,
     backend: Backend,
+    heads: Heads,
 }
 
 impl std::fmt::Debug for OnnxPolicy {
@@ -193,13 +209,36 @@ impl OnnxPolicy {
         Self::from_bytes(&bytes, path, backend)
     }
 
-    /// Loads and checks an in-memory model; `path` only names it in errors.
+    /// Loads and checks an in-memory model for flying ([`Heads::Flight`]); `path` only names
+    /// it in errors.
     pub fn from_bytes(bytes: &[u8], path: &Path, backend: Backend) -> Result<Self, ModelError> {
+        Self::from_bytes_with(bytes, path, backend, Heads::Flight)
+    }
+
+    /// [`Self::from_bytes`] computing `heads`.
+    pub fn from_bytes_with(
+        bytes: &[u8],
+        path: &Path,
+        backend: Backend,
+        heads: Heads,
+    ) -> Result<Self, ModelError> {
         let load_err = |e: &dyn std::fmt::Display| ModelError::Load {
             path: path.to_path_buf(),
             message: e.to_string(),
         };
-        check_declared(bytes, path)?;
+        let mut proto = check_declared(bytes, path)?;
+        let pruned;
+        let bytes = match heads {
+            Heads::All => bytes,
+            Heads::Flight => {
+                // The engines drop the nodes no remaining output needs.
+                if let Some(graph) = proto.graph.as_mut() {
+                    graph.output.retain(|o| o.name != OUTPUT_NAMES[2]);
+                }
+                pruned = prost::Message::encode_to_vec(&proto);
+                &pruned[..]
+            }
+        };
         activate(&backend)?;
         let env = ENVIRONMENT
             .get_or_init(|| ort::init().build().map_err(|e| e.to_string()))
@@ -213,11 +252,12 @@ impl OnnxPolicy {
             .map_err(|e| load_err(&e))?
             .commit_from_memory(bytes)
             .map_err(|e| load_err(&e))?;
-        check_contract(&session, path)?;
+        check_contract(&session, path, heads)?;
         Ok(OnnxPolicy {
             session,
             path: path.to_path_buf(),
             backend,
+            heads,
         })
     }
 
@@ -243,7 +283,7 @@ impl OnnxPolicy {
             .session
             .run(ort::inputs![INPUT_NAME => tensor])
             .map_err(infer_err)?;
-        let get = |i: usize| -> Result<Vec<f32>, ModelError> {
+        let get = |i: usize| -> Result<&[f32], ModelError> {
             let (_, data) = outputs[OUTPUT_NAMES[i]]
                 .try_extract_tensor::<f32>()
                 .map_err(infer_err)?;
@@ -255,11 +295,14 @@ impl OnnxPolicy {
                     data.len()
                 )));
             }
-            Ok(data.to_vec())
+            Ok(data)
         };
         let scores = get(0)?;
         let offsets = get(1)?;
-        let reconstruction = get(2)?;
+        let reconstruction = match self.heads {
+            Heads::All => Some(get(2)?.to_vec()),
+            Heads::Flight => None,
+        };
         Ok(PolicyOutputs {
             scores: std::array::from_fn(|o| scores[o]),
             offsets: std::array::from_fn(|o| [offsets[2 * o], offsets[2 * o + 1]]),
@@ -289,6 +332,12 @@ const OUTPUTS: Side = Side {
     kind: "output",
     names: &OUTPUT_NAMES,
     shapes: &OUTPUT_SHAPES,
+};
+/// The outputs a [`Heads::Flight`] session has: the first two.
+const FLIGHT_OUTPUTS: Side = Side {
+    kind: "output",
+    names: OUTPUT_NAMES.split_at(2).0,
+    shapes: OUTPUT_SHAPES.split_at(2).0,
 };
 
 /// Checks one side's tensors (names, element type, shape; symbolic dimensions accepted).
@@ -343,7 +392,7 @@ fn check_side(side: &Side, found: &[TensorInfo], path: &Path) -> Result<(), Mode
 
 /// Checks the inputs and outputs the file declares against the contract, before any engine
 /// analyses the graph (whose errors would name an inner node rather than the contract).
-fn check_declared(bytes: &[u8], path: &Path) -> Result<(), ModelError> {
+fn check_declared(bytes: &[u8], path: &Path) -> Result<tract_onnx::pb::ModelProto, ModelError> {
     use tract_onnx::prelude::Framework;
     let load = |message: String| ModelError::Load {
         path: path.to_path_buf(),
@@ -384,7 +433,7 @@ fn check_declared(bytes: &[u8], path: &Path) -> Result<(), ModelError> {
             });
         }
     }
-    Ok(())
+    Ok(proto)
 }
 
 /// The index of the first NaN or infinite value of a float tensor.
@@ -428,10 +477,14 @@ fn outlet_info(o: &ort::value::Outlet) -> TensorInfo {
     }
 }
 
-/// Checks the engine's inputs and outputs against the contract.
-fn check_contract(session: &Session, path: &Path) -> Result<(), ModelError> {
+/// Checks the engine's inputs and outputs against the contract (the flight heads alone for
+/// [`Heads::Flight`]).
+fn check_contract(session: &Session, path: &Path, heads: Heads) -> Result<(), ModelError> {
     let inputs: Vec<TensorInfo> = session.inputs().iter().map(outlet_info).collect();
     let outputs: Vec<TensorInfo> = session.outputs().iter().map(outlet_info).collect();
     check_side(&INPUTS, &inputs, path)?;
-    check_side(&OUTPUTS, &outputs, path)
+    match heads {
+        Heads::All => check_side(&OUTPUTS, &outputs, path),
+        Heads::Flight => check_side(&FLIGHT_OUTPUTS, &outputs, path),
+    }
 }

@@ -85,6 +85,20 @@ fn policy(c: &mut Criterion) {
     c.bench_function("inference/tract_direct", |b| {
         b.iter(|| model.run(tvec!(tensor.clone().into())).unwrap())
     });
+    let mut heads_only = tract_onnx::onnx()
+        .model_for_read(&mut bytes.as_slice())
+        .unwrap();
+    heads_only
+        .select_outputs_by_name(["scores", "offsets"])
+        .unwrap();
+    let heads_only = heads_only
+        .into_optimized()
+        .unwrap()
+        .into_runnable()
+        .unwrap();
+    c.bench_function("inference/tract_direct_heads_only", |b| {
+        b.iter(|| heads_only.run(tvec!(tensor.clone().into())).unwrap())
+    });
 }
 
 criterion_group! {

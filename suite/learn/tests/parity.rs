@@ -6,7 +6,7 @@ use std::path::Path;
 
 use burn::module::Module;
 use burn::tensor::{Tensor, TensorData};
-use lbplanner::policy::{Backend, INPUT_LEN, INPUT_SHAPE, OnnxPolicy};
+use lbplanner::policy::{Backend, Heads, INPUT_LEN, INPUT_SHAPE, OnnxPolicy};
 use learn::{NetConfig, init_onnx};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -14,8 +14,9 @@ use rand_chacha::ChaCha8Rng;
 #[test]
 fn onnx_through_ort_matches_burn_within_1e_4() {
     let (net, bytes) = init_onnx(&NetConfig::default(), 7).unwrap();
-    let mut policy = OnnxPolicy::from_bytes(&bytes, Path::new("init-7.onnx"), Backend::Tract)
-        .expect("the exported file satisfies the policy contract");
+    let mut policy =
+        OnnxPolicy::from_bytes_with(&bytes, Path::new("init-7.onnx"), Backend::Tract, Heads::All)
+            .expect("the exported file satisfies the policy contract");
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let device = learn::device();
     let mut worst = [0.0f32; 3];
@@ -39,7 +40,7 @@ fn onnx_through_ort_matches_burn_within_1e_4() {
                     .into_data()
                     .try_to_vec::<f32>()
                     .unwrap(),
-                ort_out.reconstruction.clone(),
+                ort_out.reconstruction.clone().unwrap(),
             ),
         ];
         for (k, (a, b)) in pairs.iter().enumerate() {
