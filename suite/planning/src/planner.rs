@@ -92,7 +92,10 @@ pub enum PlanError {
 }
 
 /// A exploration planner. Only `plan` is required; the hooks default to no-ops.
-pub trait Planner {
+///
+/// `Send`: the harness runs `observe` on one core while it integrates ground truth on the
+/// other.
+pub trait Planner: Send {
     /// Plans the next path from what the robot has seen.
     fn plan(&mut self, obs: &Observation<'_>) -> Result<Plan, PlanError>;
 

@@ -40,19 +40,31 @@ impl Sensors {
         let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ self.scan_index;
         self.scan_index += 1;
         let ranges = self.lidar.sweep(world, &pose, noise_seed, self.parallel);
-        let ends = self.lidar.ray_ends(&ranges, &pose);
-        let new = self
-            .coverage
-            .integrate(pose.position_m.as_vec3(), &ends, self.parallel);
         let scan = Arc::new(self.lidar.scan(&ranges, pose, mission_s));
-        let t = Instant::now();
-        planner.observe(&scan);
-        self.mapping_s.push(t.elapsed().as_secs_f64());
-        if let Some(shadow) = shadow {
+        // Ground truth and the planners' maps read the same sweep and nothing of each other:
+        // with two threads, coverage runs beside `observe` (a serial map update, for gb).
+        let (coverage, lidar, parallel) = (&mut self.coverage, &self.lidar, self.parallel);
+        let mut cover = move || {
+            let ends = lidar.ray_ends(&ranges, &pose);
+            coverage.integrate(pose.position_m.as_vec3(), &ends, parallel)
+        };
+        let (mapping_s, shadow_mapping_s) = (&mut self.mapping_s, &mut self.shadow_mapping_s);
+        let observe = || {
             let t = Instant::now();
-            shadow.observe(&scan);
-            self.shadow_mapping_s.push(t.elapsed().as_secs_f64());
-        }
+            planner.observe(&scan);
+            mapping_s.push(t.elapsed().as_secs_f64());
+            if let Some(shadow) = shadow {
+                let t = Instant::now();
+                shadow.observe(&scan);
+                shadow_mapping_s.push(t.elapsed().as_secs_f64());
+            }
+        };
+        let new = if parallel {
+            rayon::join(cover, observe).0
+        } else {
+            observe();
+            cover()
+        };
         recorder.scan(&scan)?;
         self.scans.push_front(scan);
         self.scans.truncate(self.keep);
