@@ -14,7 +14,7 @@ struct Scripted<F> {
     calls: usize,
 }
 
-impl<F: FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError>> Planner for Scripted<F> {
+impl<F: FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError> + Send> Planner for Scripted<F> {
     fn plan(&mut self, obs: &Observation<'_>) -> Result<Plan, PlanError> {
         let i = self.calls;
         self.calls += 1;
@@ -50,7 +50,7 @@ fn line_to(obs: &Observation<'_>, dx: f64, dy: f64) -> Plan {
 
 fn run(
     config: &EpisodeConfig,
-    script: impl FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError>,
+    script: impl FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError> + Send,
 ) -> EpisodeResult {
     let (scenario, world) = straight();
     let mut planner = Scripted { script, calls: 0 };
@@ -312,8 +312,8 @@ impl sim::IterationSink for Tally {
 
 fn run_with_shadow(
     config: &EpisodeConfig,
-    main: impl FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError>,
-    shadow: impl FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError>,
+    main: impl FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError> + Send,
+    shadow: impl FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError> + Send,
     take_over: bool,
 ) -> (EpisodeResult, Tally) {
     let (scenario, world) = straight();
