@@ -29,13 +29,24 @@ impl BitGrid {
         self.words[i / 64].load(Ordering::Relaxed) & (1 << (i % 64)) != 0
     }
 
-    /// Sets bit `i`; true if it was clear before.
-    fn set(&self, i: usize) -> bool {
+    /// Sets bit `i`; true if it was clear before. `SHARED`: other threads set bits of the
+    /// grid meanwhile (an atomic read-modify-write); alone, a load and a store do (a locked
+    /// RMW costs about 20 cycles, and a fresh sweep sets some 10^5 bits).
+    #[inline(always)]
+    fn set<const SHARED: bool>(&self, i: usize) -> bool {
         let word = &self.words[i / 64];
         let mask = 1 << (i % 64);
         // A plain load first: most voxels a ray visits are already set.
-        word.load(Ordering::Relaxed) & mask == 0
-            && word.fetch_or(mask, Ordering::Relaxed) & mask == 0
+        let old = word.load(Ordering::Relaxed);
+        if old & mask != 0 {
+            return false;
+        }
+        if SHARED {
+            word.fetch_or(mask, Ordering::Relaxed) & mask == 0
+        } else {
+            word.store(old | mask, Ordering::Relaxed);
+            true
+        }
     }
 
     #[cfg(test)]
@@ -128,7 +139,7 @@ impl Coverage {
                         }
                         for zi in z0..=(z1 as u32).min(dims.z - 1) {
                             let i = self.index(UVec3::new(x, y, zi));
-                            n += u64::from(interior.set(i));
+                            n += u64::from(interior.set::<true>(i));
                         }
                     }
                 }
@@ -249,15 +260,16 @@ impl Coverage {
     /// depend on the thread count.
     pub fn integrate(&mut self, origin: Vec3, ends: &[Vec3], parallel: bool) -> u64 {
         let this = &*self;
-        let walk = |e: &Vec3| this.walk(origin, *e);
         let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
         let [new, new_interior, new_near] = if parallel {
             ends.par_iter()
                 .with_min_len(512)
-                .map(walk)
+                .map(|e| this.walk::<true>(origin, *e))
                 .reduce(|| [0; 3], add)
         } else {
-            ends.iter().map(walk).fold([0; 3], add)
+            ends.iter()
+                .map(|e| this.walk::<false>(origin, *e))
+                .fold([0; 3], add)
         };
         self.observed_count += new;
         self.observed_interior_count += new_interior;
@@ -268,7 +280,7 @@ impl Coverage {
     /// Marks the grid voxels of the segment `a → b` observed, walked by [`voxel::Dda`] (the
     /// expert map's walk); returns newly observed, of them interior, and newly observed
     /// within the near range.
-    fn walk(&self, a: Vec3, b: Vec3) -> [u64; 3] {
+    fn walk<const SHARED: bool>(&self, a: Vec3, b: Vec3) -> [u64; 3] {
         let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
         // Every voxel the walk visits holds a point of the segment, so its centre lies within
         // half a voxel diagonal of it: a ray that short is near all along, with no test.
@@ -287,16 +299,16 @@ impl Coverage {
             }
             entered = true;
             let i = self.index(g.as_uvec3());
-            if self.observed.set(i) {
+            if self.observed.set::<SHARED>(i) {
                 new += 1;
                 new_interior += u64::from(self.interior.get(i));
             }
             if all_near {
-                new_near += u64::from(self.near.set(i));
+                new_near += u64::from(self.near.set::<SHARED>(i));
             } else if self.near_m2.is_finite() {
                 let centre = (v.as_vec3() + 0.5) * self.voxel_m;
                 if centre.distance_squared(a) <= self.near_m2 {
-                    new_near += u64::from(self.near.set(i));
+                    new_near += u64::from(self.near.set::<SHARED>(i));
                 }
             } else {
                 // Without a near range every observed voxel is near: count it once.
