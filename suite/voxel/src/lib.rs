@@ -15,6 +15,23 @@ use std::iter::FusedIterator;
 
 use glam::{IVec3, Vec3};
 
+/// `p.floor().as_ivec3()` (saturating as that cast does) without a `floorf` call per axis:
+/// on baseline x86-64 (no SSE4.1 `roundss`) `f32::floor` is a libm call, six per walk.
+#[inline]
+pub fn floor_to_voxel(p: Vec3) -> IVec3 {
+    IVec3::new(floor_i32(p.x), floor_i32(p.y), floor_i32(p.z))
+}
+
+/// `x.floor() as i32`, exactly, for every `f32` (NaN gives 0 and out-of-range values saturate,
+/// as the cast does).
+#[inline(always)]
+fn floor_i32(x: f32) -> i32 {
+    // Truncation towards zero, one less below zero when it rounded up. Beyond 2^23 every
+    // float is an integer, and beyond 2^31 the cast saturates either way.
+    let t = x as i32;
+    if (t as f32) > x { t.saturating_sub(1) } else { t }
+}
+
 /// Iterator over the voxels of the segment `a → b` (see the module documentation).
 ///
 /// Voxel `v` covers `[v * voxel_m, (v + 1) * voxel_m)` per axis, so the first voxel is
@@ -51,8 +68,8 @@ impl Dda {
                 end: IVec3::ZERO,
             };
         }
-        let start = pa.floor().as_ivec3();
-        let end = pb.floor().as_ivec3();
+        let start = floor_to_voxel(pa);
+        let end = floor_to_voxel(pb);
         let d = pb - pa;
         let mut walk = Dda {
             v: start.to_array(),
@@ -195,6 +212,47 @@ mod tests {
         let lo = v.as_vec3() * s - Vec3::splat(eps);
         let hi = (v + IVec3::ONE).as_vec3() * s + Vec3::splat(eps);
         p.cmpge(lo).all() && p.cmple(hi).all()
+    }
+
+    #[test]
+    fn the_inline_floor_is_floor_for_every_kind_of_float() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let specials = [
+            0.0f32,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            1e-30,
+            -1e-30,
+            8_388_607.5,
+            -8_388_607.5,
+            2.1e9,
+            -2.1e9,
+            2.2e9,
+            -2.2e9,
+            3e38,
+            -3e38,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+        ];
+        let random = (0..200_000).map(|_| {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            f32::from_bits(state as u32)
+        });
+        for x in specials.into_iter().chain(random) {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x:e}");
+        }
+        let p = Vec3::new(-0.3, 7.9, -1e9);
+        assert_eq!(floor_to_voxel(p), p.floor().as_ivec3());
     }
 
     #[test]

@@ -86,7 +86,7 @@ fn local_index(l: IVec3) -> usize {
 
 #[inline]
 pub(crate) fn voxel_of(p: Vec3, voxel_m: f32) -> IVec3 {
-    (p / voxel_m).floor().as_ivec3()
+    voxel::floor_to_voxel(p / voxel_m)
 }
 
 fn new_block() -> Box<Block> {

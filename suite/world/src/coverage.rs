@@ -155,7 +155,7 @@ impl Coverage {
 
     /// Grid index of the voxel containing `p` (may lie outside the grid).
     fn voxel_of(&self, p: Vec3) -> IVec3 {
-        (p / self.voxel_m).floor().as_ivec3() - self.origin_voxel
+        voxel::floor_to_voxel(p / self.voxel_m) - self.origin_voxel
     }
 
     fn in_grid(&self, v: IVec3) -> bool {
