@@ -122,7 +122,7 @@ impl<'a> Cursor<'a> {
         Cursor {
             map,
             key: IVec3::MAX,
-            block: map.blocks.get(&IVec3::MAX).map(|b| &**b),
+            block: map.block(IVec3::MAX),
         }
     }
 
@@ -131,7 +131,7 @@ impl<'a> Cursor<'a> {
         let (key, i) = split(v);
         if key != self.key {
             self.key = key;
-            self.block = self.map.blocks.get(&key).map(|b| &**b);
+            self.block = self.map.block(key);
         }
         self.block.map_or(UNKNOWN, |b| b[i])
     }
@@ -187,7 +187,39 @@ pub(crate) fn walk_ray(
     counts
 }
 
-/// The occupancy map: a hash map from block index to a block of 16³ one-byte voxels.
+/// Where the blocks an integration touched are: a direct-mapped table of 64 block keys and
+/// their arena places (every ray of a scan starts in the same block, and neighbouring rays
+/// walk the same ones), in front of the hash map.
+struct BlockCache {
+    slots: [(IVec3, u32); 64],
+}
+
+impl Default for BlockCache {
+    fn default() -> Self {
+        // IVec3::MAX is no block a finite walk reaches (voxel indices are i32).
+        BlockCache {
+            slots: [(IVec3::MAX, 0); 64],
+        }
+    }
+}
+
+impl BlockCache {
+    /// The arena place of block `key` of `map`, created if new.
+    #[inline]
+    fn index(&mut self, map: &mut VoxelMap, key: IVec3) -> u32 {
+        let h = (key.x as u32).wrapping_mul(0x9E37_79B1)
+            ^ (key.y as u32).wrapping_mul(0x85EB_CA77)
+            ^ (key.z as u32).wrapping_mul(0xC2B2_AE3D);
+        let slot = &mut self.slots[(h >> 26) as usize];
+        if slot.0 != key {
+            *slot = (key, map.block_index(key));
+        }
+        slot.1
+    }
+}
+
+/// The occupancy map: a hash map from block index to a block of 16³ one-byte voxels (held in an
+/// arena, so an integration can remember where the blocks it touches are).
 ///
 /// Voxel `v` covers `[v * voxel_m, (v + 1) * voxel_m)` per axis; block `k` holds voxels
 /// `16 k .. 16 k + 16`. Blocks are created by integration only, so the memory grows with the
@@ -195,7 +227,10 @@ pub(crate) fn walk_ray(
 #[derive(Debug, Clone)]
 pub struct VoxelMap {
     cfg: MapConfig,
-    blocks: HashMap<IVec3, Box<Block>, FastHasherBuilder>,
+    /// Block index → its place in `arena`.
+    blocks: HashMap<IVec3, u32, FastHasherBuilder>,
+    /// The blocks, in the order they were created.
+    arena: Vec<Box<Block>>,
     free: u64,
     occupied: u64,
 }
@@ -207,6 +242,7 @@ impl VoxelMap {
         Ok(VoxelMap {
             cfg,
             blocks: HashMap::with_hasher(FastHasherBuilder),
+            arena: Vec::new(),
             free: 0,
             occupied: 0,
         })
@@ -225,6 +261,7 @@ impl VoxelMap {
     /// Forgets every observation (for a new episode); keeps the configuration.
     pub fn clear(&mut self) {
         self.blocks.clear();
+        self.arena.clear();
         self.free = 0;
         self.occupied = 0;
     }
@@ -252,11 +289,20 @@ impl VoxelMap {
     #[inline]
     fn code(&self, v: IVec3) -> u8 {
         let (key, i) = split(v);
-        self.blocks.get(&key).map_or(UNKNOWN, |b| b[i])
+        self.block(key).map_or(UNKNOWN, |b| b[i])
     }
 
     pub(crate) fn block(&self, key: IVec3) -> Option<&Block> {
-        self.blocks.get(&key).map(|b| &**b)
+        self.blocks.get(&key).map(|&i| &*self.arena[i as usize])
+    }
+
+    /// The place of block `key` in the arena, created (all unknown) if new.
+    fn block_index(&mut self, key: IVec3) -> u32 {
+        let arena = &mut self.arena;
+        *self.blocks.entry(key).or_insert_with(|| {
+            arena.push(new_block());
+            (arena.len() - 1) as u32
+        })
     }
 
     /// Sets voxel `v` directly (synthetic maps and tests). Setting `Occupied` marks that voxel
@@ -271,7 +317,8 @@ impl VoxelMap {
         if code == UNKNOWN && !self.blocks.contains_key(&key) {
             return;
         }
-        let cell = &mut self.blocks.entry(key).or_insert_with(new_block)[i];
+        let at = self.block_index(key);
+        let cell = &mut self.arena[at as usize][i];
         let old = *cell;
         if VoxelState::from_code(old) == state {
             return;
@@ -304,6 +351,7 @@ impl VoxelMap {
             return;
         }
         let max_m = self.cfg.max_ray_m;
+        let mut cache = BlockCache::default();
         for &p in points_world {
             if !p.is_finite() {
                 continue;
@@ -311,27 +359,27 @@ impl VoxelMap {
             let delta = p - origin;
             let dist_m = delta.length();
             if dist_m <= max_m {
-                self.clear_ray(origin, p, true);
-                self.mark_hit(self.voxel_of(p));
+                self.clear_ray(origin, p, true, &mut cache);
+                self.mark_hit(self.voxel_of(p), &mut cache);
             } else {
-                self.clear_ray(origin, origin + delta * (max_m / dist_m), false);
+                self.clear_ray(origin, origin + delta * (max_m / dist_m), false, &mut cache);
             }
         }
     }
 
     /// Frees the unknown voxels of `a → b`, the last one excluded if `exclude_last`.
-    fn clear_ray(&mut self, a: Vec3, b: Vec3, exclude_last: bool) {
+    fn clear_ray(&mut self, a: Vec3, b: Vec3, exclude_last: bool, cache: &mut BlockCache) {
         let mut walk = Dda::new(a, b, self.cfg.voxel_m);
         let mut todo = walk.len_left().saturating_sub(u64::from(exclude_last));
-        let blocks = &mut self.blocks;
-        let free = &mut self.free;
         let mut next = walk.next();
         while todo > 0 {
             let Some(mut v) = next else {
                 return;
             };
             let key = v >> BLOCK_SHIFT;
-            let block = blocks.entry(key).or_insert_with(new_block);
+            let at = cache.index(self, key);
+            let free = &mut self.free;
+            let block = &mut self.arena[at as usize];
             // Stay on this block while the ray is in it.
             loop {
                 // Branch-free Unknown (0) → Free (1); other states unchanged.
@@ -353,11 +401,12 @@ impl VoxelMap {
     }
 
     /// Marks a hit voxel and, the first time, its neighbourhood occupied.
-    fn mark_hit(&mut self, v: IVec3) {
+    fn mark_hit(&mut self, v: IVec3, cache: &mut BlockCache) {
         let (key, i) = split(v);
         let m = self.cfg.occupied_margin_voxels as i32;
+        let at = cache.index(self, key);
         let (free, occupied) = (&mut self.free, &mut self.occupied);
-        let block = self.blocks.entry(key).or_insert_with(new_block);
+        let block = &mut self.arena[at as usize];
         if block[i] == OCC_HIT {
             return;
         }
@@ -381,7 +430,8 @@ impl VoxelMap {
                 for dy in -m..=m {
                     for dx in -m..=m {
                         let (key, j) = split(v + IVec3::new(dx, dy, dz));
-                        let block = self.blocks.entry(key).or_insert_with(new_block);
+                        let at = cache.index(self, key);
+                        let block = &mut self.arena[at as usize];
                         occupy(
                             &mut block[j],
                             OCC_MARGIN,
@@ -412,9 +462,9 @@ impl VoxelMap {
     /// Every occupied voxel, sorted by (x, y, z) (for logs and comparisons).
     pub fn occupied_voxels(&self) -> Vec<IVec3> {
         let mut out = Vec::with_capacity(usize::try_from(self.occupied).unwrap_or(0));
-        for (key, block) in &self.blocks {
+        for (key, &at) in &self.blocks {
             let base = *key * BLOCK_VOXELS;
-            for (i, &code) in block.iter().enumerate() {
+            for (i, &code) in self.arena[at as usize].iter().enumerate() {
                 if code >= OCC_MARGIN {
                     let i = i as i32;
                     let l = IVec3::new(
@@ -434,8 +484,9 @@ impl VoxelMap {
     /// between mapped free space and the unobserved), sorted by (x, y, z).
     pub fn frontier_voxels(&self) -> Vec<IVec3> {
         let mut out = Vec::new();
-        for (key, block) in &self.blocks {
+        for (key, &at) in &self.blocks {
             let base = *key * BLOCK_VOXELS;
+            let block = &self.arena[at as usize];
             for (i, &code) in block.iter().enumerate() {
                 if code != FREE {
                     continue;
@@ -490,7 +541,7 @@ impl VoxelMap {
             for ky in klo.y..=khi.y {
                 for kx in klo.x..=khi.x {
                     let key = IVec3::new(kx, ky, kz);
-                    let Some(block) = self.blocks.get(&key) else {
+                    let Some(block) = self.block(key) else {
                         return false;
                     };
                     let base = key * BLOCK_VOXELS;
@@ -578,7 +629,7 @@ mod tests {
     /// Recounts the states from the blocks.
     fn recount(m: &VoxelMap) -> (u64, u64) {
         let mut c = (0, 0);
-        for b in m.blocks.values() {
+        for b in &m.arena {
             for &code in b.iter() {
                 match VoxelState::from_code(code) {
                     VoxelState::Free => c.0 += 1,
