@@ -175,10 +175,54 @@ fn install(backend: &Backend) -> Result<(), String> {
             Ok(())
         }
         #[cfg(feature = "onnxruntime")]
-        Backend::OnnxRuntime(lib) => ort::init_from(lib).map(|_| ()).map_err(|e| e.to_string()),
+        Backend::OnnxRuntime(lib) => install_onnxruntime(lib),
         #[cfg(not(feature = "onnxruntime"))]
         Backend::OnnxRuntime(_) => Err("not compiled in".into()),
     }
+}
+
+/// Installs the API table of the ONNX Runtime library at `path` as `ort`'s. With tract compiled
+/// in (`ort`'s `alternative-backend`), `ort` never reads a dynamic library's table itself
+/// (`ort::init_from` only loads the library, and the first session then panics), so this does
+/// the two steps `ort` would: `OrtGetApiBase`, then `GetApi(ORT_API_VERSION)`.
+// The crate's second `unsafe`: calling into the C library the user named.
+#[cfg(feature = "onnxruntime")]
+#[allow(unsafe_code)]
+fn install_onnxruntime(path: &Path) -> Result<(), String> {
+    use std::ffi::CStr;
+    let name = path.display();
+    // SAFETY: loading runs the library's initialisers; it is the ONNX Runtime the user chose.
+    let lib = unsafe { libloading::Library::new(path) }.map_err(|e| format!("{name}: {e}"))?;
+    // SAFETY: every ONNX Runtime exports `OrtGetApiBase` with this signature
+    // (onnxruntime_c_api.h), returning a pointer to a static table.
+    let base = unsafe {
+        let get: libloading::Symbol<'_, unsafe extern "C" fn() -> *const ort::sys::OrtApiBase> =
+            lib.get(b"OrtGetApiBase\0")
+                .map_err(|e| format!("{name}: not an ONNX Runtime library: {e}"))?;
+        get()
+    };
+    if base.is_null() {
+        return Err(format!("{name}: OrtGetApiBase returned nothing"));
+    }
+    // SAFETY: `base` points to the library's static `OrtApiBase`; its version string is a
+    // static NUL-terminated string, and `GetApi` returns null or a static table.
+    let (version, api) = unsafe {
+        let version = CStr::from_ptr(((*base).GetVersionString)())
+            .to_string_lossy()
+            .into_owned();
+        (version, ((*base).GetApi)(ort::sys::ORT_API_VERSION))
+    };
+    if api.is_null() {
+        return Err(format!(
+            "{name}: ONNX Runtime {version} does not provide C API version {} (too old?)",
+            ort::sys::ORT_API_VERSION
+        ));
+    }
+    // SAFETY: non-null, so it points to the library's static table of the requested version.
+    ort::set_api(unsafe { (*api).clone() });
+    // The table's functions live in the library: it stays loaded for the process.
+    std::mem::forget(lib);
+    Ok(())
 }
 
 /// A loaded policy network.

@@ -29,7 +29,11 @@ fn floor_i32(x: f32) -> i32 {
     // Truncation towards zero, one less below zero when it rounded up. Beyond 2^23 every
     // float is an integer, and beyond 2^31 the cast saturates either way.
     let t = x as i32;
-    if (t as f32) > x { t.saturating_sub(1) } else { t }
+    if (t as f32) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
 }
 
 /// Iterator over the voxels of the segment `a → b` (see the module documentation).
