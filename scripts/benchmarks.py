@@ -34,19 +34,31 @@ ROWS = [
     ("projection", "project_28800_by_ray", "projection of the newest scan, by ray index", 30e-6),
     ("projection", "window3_stack_and_choice", "3-scan window (newest by ray) + octant choice", None),
     ("policy", "lb_iteration/tract_via_ort/t-junction", "LB iteration (3 scans -> path), T world", 100e-6),
-    ("policy", "inference/tract_via_ort", "inference, tract through ort", None),
-    ("policy", "inference/tract_direct", "inference, tract's own API", None),
+    ("policy", "lb_iteration/onnxruntime/t-junction", "LB iteration on ONNX Runtime (--onnxruntime)", 100e-6),
+    ("policy", "inference/tract_via_ort", "inference, tract through ort (flight heads)", None),
+    ("policy", "inference/onnxruntime", "inference, ONNX Runtime through ort (flight heads)", None),
+    ("policy", "inference/tract_direct_heads_only", "inference, tract's own API, flight heads", None),
+    ("policy", "inference/tract_direct", "inference, tract's own API, whole graph", None),
     ("sensing", "sweep_1thread/mine", "VLP-16 scan, mine world, one thread", 5e-3),
     ("sensing", "sweep_parallel/mine", "VLP-16 scan, mine world, two threads", None),
+    ("sensing", "sweep_1thread/t-junction", "VLP-16 scan, T world, one thread", 5e-3),
     ("sensing", "coverage_1thread/mine", "coverage of one scan, mine world, one thread", 2e-3),
+    ("sensing", "coverage_parallel/mine", "coverage of one scan, mine world, two threads", None),
+    ("sensing", "coverage_1thread/t-junction", "coverage of one scan, T world, one thread", 2e-3),
     ("integrate", "integrate_scan/fresh_map", "map integration of one scan", 2e-3),
+    ("integrate", "integrate_scan/same_scan_again", "map integration of a scan already mapped", 2e-3),
+    ("integrate", "integrate_scan/dda_walk_only", "the voxel walk alone of that scan (1.66M voxels)", None),
     ("mpc", "mpc_solve_n20_tracking", "MPC solve, horizon 20, tracking", None),
     ("gb_mine", "gb_iteration/mine_snapshot", "GB iteration, mine mid-mission snapshot", 30e-3),
     ("gb_mine", "gb_iteration/square_first_round", "GB iteration, square, first round (one scan mapped)", 150e-3),
 ]
 
 # Criterion ids whose paper figure is a planner's t_c (Table I, the paper's laptop).
-PAPER_T_C = {"lb_iteration/tract_via_ort/t-junction": "lb", "gb_iteration/mine_snapshot": "gb"}
+PAPER_T_C = {
+    "lb_iteration/tract_via_ort/t-junction": "lb",
+    "lb_iteration/onnxruntime/t-junction": "lb",
+    "gb_iteration/mine_snapshot": "gb",
+}
 
 
 def run(cmd, repo):
@@ -123,6 +135,9 @@ def main():
     ap.add_argument("--before", help="a --json file of an earlier run: shown as a 'before' column")
     ap.add_argument("--note", action="append", default=[], help="a line to print under the table")
     ap.add_argument("--medians", help="render from this --json file instead of running or reading criterion")
+    ap.add_argument("--onnxruntime", metavar="LIB",
+                    help="also bench the policy on ONNX Runtime from this libonnxruntime (a build with "
+                         "--features learn/onnxruntime; for example the library of the PyPI wheel)")
     ap.add_argument("--since", type=float, default=0.0,
                     help="with --no-run: ignore criterion results older than this Unix time")
     args = ap.parse_args()
@@ -130,6 +145,12 @@ def main():
     repo = Path(args.repo).resolve()
     target = Path(os.environ.get("CARGO_TARGET_DIR", repo / "target"))
     if not args.no_run and not args.medians:
+        if args.onnxruntime:
+            # First, so the workspace ends built with its default features.
+            os.environ["ORT_DYLIB_PATH"] = str(Path(args.onnxruntime).resolve())
+            run(["cargo", "bench", "--workspace", "--features", "learn/onnxruntime", "--bench", "policy", "--",
+                 "--warm-up-time", "1", "--measurement-time", "5"], repo)
+            del os.environ["ORT_DYLIB_PATH"]
         for bench in dict.fromkeys(b for b, *_ in ROWS):
             run(["cargo", "bench", "--workspace", "--bench", bench, "--", "--warm-up-time", "1", "--measurement-time", "5"], repo)
     if args.medians:
@@ -182,9 +203,10 @@ def main():
             f"| {what} | `{cid}` |{was} {fmt(m) if m is not None else 'not run'} | "
             f"{'<= ' + fmt(target) if target else ''} | {met} | {paper_text} |"
         )
-    ratio = [got.get("inference/tract_via_ort"), got.get("inference/tract_direct")]
+    ratio = [got.get("inference/tract_via_ort"), got.get("inference/tract_direct_heads_only")]
     if all(ratio):
-        lines += ["", f"tract through `ort` / tract's own API: {ratio[0] / ratio[1]:.2f}x (target <= 1.1x)."]
+        lines += ["", f"tract through `ort` / tract's own API, the same flight heads, same run: "
+                      f"{ratio[0] / ratio[1]:.2f}x (target <= 1.1x)."]
     for note in args.note:
         lines += ["", note]
     if missing:

@@ -27,6 +27,10 @@ pub struct DenseGrid {
     /// a box reaching outside it holds a voxel that is not free.
     free_lo: IVec3,
     free_hi: IVec3,
+    /// The free voxels' bounding box in x and y [m] (`lo_x, lo_y, hi_x, hi_y`), widened by
+    /// far more than the rounding of [`DenseGrid::box_free`]'s voxel arithmetic: the
+    /// division-free prefilter of [`DenseGrid::column_may_be_free`].
+    free_xy_m: [f32; 4],
 }
 
 impl DenseGrid {
@@ -66,6 +70,7 @@ impl DenseGrid {
             }
         }
         let (sat, (free_lo, free_hi)) = summed_area(&codes, nx, ny, nz);
+        let free_xy_m = column_bounds_m(lo + free_lo, lo + free_hi, voxel_m);
         DenseGrid {
             voxel_m,
             origin: lo,
@@ -74,6 +79,7 @@ impl DenseGrid {
             sat,
             free_lo,
             free_hi,
+            free_xy_m,
         }
     }
 
@@ -163,14 +169,22 @@ impl DenseGrid {
     }
 
     /// False when no box of `half_extents` [m] centred at `(x, y, z)`, for any `z`, can be
-    /// free: its x or y voxel range leaves the free voxels' bounding box. The same arithmetic
-    /// as [`DenseGrid::box_free`], so `box_free(c, h)` implies `column_may_be_free(c.x, c.y, h)`
-    /// (a sampler can skip the z of a sample this rejects).
+    /// free: its x or y extent leaves the free voxels' bounding box. Compared in metres against
+    /// that box widened by a margin (no division), so it is true wherever
+    /// [`DenseGrid::box_free`]'s voxel bounds hold: `box_free(c, h)` implies
+    /// `column_may_be_free(c.x, c.y, h)` (a sampler can skip the z of a sample this rejects).
     pub fn column_may_be_free(&self, x: f32, y: f32, half_extents: Vec3) -> bool {
         let half = half_extents.abs();
+        let [lo_x, lo_y, hi_x, hi_y] = self.free_xy_m;
+        x - half.x >= lo_x && y - half.y >= lo_y && x + half.x < hi_x && y + half.y < hi_y
+    }
+
+    /// The exact voxel-bound form of [`DenseGrid::column_may_be_free`] (`box_free`'s
+    /// arithmetic), which the prefilter must never reject where this accepts (tested).
+    #[cfg(test)]
+    fn column_within_free_voxels(&self, x: f32, y: f32, half_extents: Vec3) -> bool {
+        let half = half_extents.abs();
         let v = self.voxel_m;
-        // In world voxel indices (exact in f32 below 2^24). For an integer n, `floor(a) >= n`
-        // is `a >= n` and `floor(b) + 1 <= n` is `b < n`: box_free's voxel bounds, no floor.
         let lo = (self.origin + self.free_lo).as_vec3();
         let hi = (self.origin + self.free_hi).as_vec3();
         (x - half.x) / v >= lo.x
@@ -191,6 +205,29 @@ impl DenseGrid {
     pub fn ray_counts(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayCounts {
         walk_ray(origin, dir, max_m, bounds, self.voxel_m, |v| self.code(v))
     }
+}
+
+/// `[lo_x, lo_y, hi_x, hi_y]` [m] of the free voxels `[lo, hi)` (world voxel indices), each
+/// side moved out by 1e-3 m plus 1e-6 of its distance from 0: many times the rounding of
+/// `(x -+ half) / voxel_m` in f32 (half an ulp, 6e-8 relative). With no free voxel
+/// (`lo == hi`) the box is empty and nothing passes.
+fn column_bounds_m(lo: IVec3, hi: IVec3, voxel_m: f32) -> [f32; 4] {
+    if lo.x >= hi.x || lo.y >= hi.y {
+        return [
+            f32::INFINITY,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NEG_INFINITY,
+        ];
+    }
+    let out = |m: f64, sign: f64| (m + sign * (1e-3 + 1e-6 * m.abs())) as f32;
+    let (v, lo, hi) = (f64::from(voxel_m), lo.as_dvec3(), hi.as_dvec3());
+    [
+        out(lo.x * v, -1.0),
+        out(lo.y * v, -1.0),
+        out(hi.x * v, 1.0),
+        out(hi.y * v, 1.0),
+    ]
 }
 
 /// The summed-area table of voxels that are not free, with a zero plane in front of each axis.
@@ -292,6 +329,41 @@ mod tests {
         m
     }
 
+    #[test]
+    fn the_column_prefilter_accepts_every_column_the_voxel_bounds_accept() {
+        let m = random_map(&[Vec3::new(0.3, -0.2, 0.1)], 7);
+        let (lo, hi) = m.block_bounds().unwrap();
+        let s = m.voxel_m();
+        let d = m.dense(
+            (lo - IVec3::ONE).as_vec3() * s,
+            (hi + IVec3::ONE).as_vec3() * s,
+        );
+        let (flo, fhi) = (
+            (d.origin + d.free_lo).as_vec3() * s,
+            (d.origin + d.free_hi).as_vec3() * s,
+        );
+        let half = Vec3::new(0.35, 0.25, 0.2);
+        let (mut accepted, mut state) = (0, 0x9e37_79b9u32);
+        // Box sides on and a few ulps around every bound of the free voxels.
+        for base in [flo.x + half.x, fhi.x - half.x] {
+            for k in -64i32..=64 {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                let x = f32::from_bits(base.to_bits().wrapping_add_signed(k));
+                let y = flo.y
+                    + half.y
+                    + (fhi.y - flo.y - 2.0 * half.y) * (state >> 8) as f32 / (1u32 << 24) as f32;
+                if d.column_within_free_voxels(x, y, half) {
+                    accepted += 1;
+                    assert!(d.column_may_be_free(x, y, half), "({x}, {y})");
+                }
+            }
+        }
+        assert!(
+            accepted > 64,
+            "the bounds were sampled on both sides: {accepted}"
+        );
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(24))]
         #[test]
@@ -314,8 +386,12 @@ mod tests {
                 let bf = m.box_free(a, small);
                 free_boxes += usize::from(bf);
                 prop_assert_eq!(d.box_free(a, small), bf, "box at {:?} half {:?}", a, small);
-                // The column test never rejects a free box.
+                // The column test never rejects a free box, nor any column the exact voxel
+                // bounds accept (sampled at and next to the bounds, where rounding decides).
                 prop_assert!(!bf || d.column_may_be_free(a.x, a.y, small));
+                for p in [a, b] {
+                    prop_assert!(!d.column_within_free_voxels(p.x, p.y, half) || d.column_may_be_free(p.x, p.y, half));
+                }
                 prop_assert_eq!(d.box_free(b, half), m.box_free(b, half));
                 prop_assert_eq!(d.segment_free(a, b, small), m.segment_free(a, b, small));
                 let dir = b - a;
