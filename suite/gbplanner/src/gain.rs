@@ -27,6 +27,12 @@ impl RayCounter for voxmap::DenseGrid {
     }
 }
 
+impl RayCounter for voxmap::RayGrid {
+    fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally {
+        self.ray_counts(origin, dir, max_m, bounds)
+    }
+}
+
 impl RayCounter for voxmap::VoxelMap {
     fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally {
         self.ray_counts(origin, dir, max_m, bounds)

@@ -272,9 +272,10 @@ impl GbPlanner {
             hi = hi.max(*p);
         }
         let reach = Vec3::new(range, range, reach_z) + Vec3::splat(c.map.voxel_m);
+        // Rays only: no summed-area table (half the snapshot time of a round, measured).
         let gain_grid = self
             .map
-            .dense((lo - reach).max(bmin), (hi + reach).min(bmax));
+            .ray_grid((lo - reach).max(bmin), (hi + reach).min(bmax));
         t.snapshot_s += t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         let model = &self.model;

@@ -9,17 +9,26 @@ use crate::map::{
 };
 
 /// The states of the voxels `origin .. origin + dims` of a [`VoxelMap`], copied at
-/// [`VoxelMap::dense`] time (later integration does not change it).
+/// [`VoxelMap::ray_grid`] time (later integration does not change it), for ray queries: what
+/// the gain evaluation reads. [`DenseGrid`] adds the table that box checks need.
 ///
 /// Everything outside the region reads as unknown, so queries that stay inside it answer as
-/// the map would; a box reaching outside it is not free.
+/// the map would.
 #[derive(Debug, Clone)]
-pub struct DenseGrid {
+pub struct RayGrid {
     voxel_m: f32,
     origin: IVec3,
     dims: IVec3,
     /// Voxel codes, x fastest: `(z * dims.y + y) * dims.x + x`.
     codes: Vec<u8>,
+}
+
+/// A [`RayGrid`] of a region with a 3D summed-area table of its blocked voxels, copied at
+/// [`VoxelMap::dense`] time: box checks cost eight lookups. A box reaching outside the region
+/// is not free.
+#[derive(Debug, Clone)]
+pub struct DenseGrid {
+    grid: RayGrid,
     /// Blocked (not free) voxels in `[0, x) x [0, y) x [0, z)`, at
     /// `(z * (dims.y + 1) + y) * (dims.x + 1) + x`.
     sat: Vec<u32>,
@@ -33,7 +42,7 @@ pub struct DenseGrid {
     free_xy_m: [f32; 4],
 }
 
-impl DenseGrid {
+impl RayGrid {
     pub(crate) fn from_map(map: &VoxelMap, min: Vec3, max: Vec3) -> Self {
         let voxel_m = map.voxel_m();
         let (lo, hi) = if min.is_finite() && max.is_finite() {
@@ -69,17 +78,11 @@ impl DenseGrid {
                 }
             }
         }
-        let (sat, (free_lo, free_hi)) = summed_area(&codes, nx, ny, nz);
-        let free_xy_m = column_bounds_m(lo + free_lo, lo + free_hi, voxel_m);
-        DenseGrid {
+        RayGrid {
             voxel_m,
             origin: lo,
             dims,
             codes,
-            sat,
-            free_lo,
-            free_hi,
-            free_xy_m,
         }
     }
 
@@ -134,9 +137,84 @@ impl DenseGrid {
         self.state_at(self.voxel_of(p))
     }
 
+    /// As [`VoxelMap::ray_counts`] (voxels outside the region read as unknown).
+    pub fn ray_counts(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayCounts {
+        walk_ray(origin, dir, max_m, bounds, self.voxel_m, |v| self.code(v))
+    }
+}
+
+impl DenseGrid {
+    pub(crate) fn from_map(map: &VoxelMap, min: Vec3, max: Vec3) -> Self {
+        let grid = RayGrid::from_map(map, min, max);
+        let (nx, ny, nz) = (
+            grid.dims.x as usize,
+            grid.dims.y as usize,
+            grid.dims.z as usize,
+        );
+        let (sat, (free_lo, free_hi)) = summed_area(&grid.codes, nx, ny, nz);
+        let free_xy_m = column_bounds_m(grid.origin + free_lo, grid.origin + free_hi, grid.voxel_m);
+        DenseGrid {
+            grid,
+            sat,
+            free_lo,
+            free_hi,
+            free_xy_m,
+        }
+    }
+
+    /// The region's voxels, for ray queries.
+    pub fn rays(&self) -> &RayGrid {
+        &self.grid
+    }
+
+    /// Edge length of a voxel [m].
+    pub fn voxel_m(&self) -> f32 {
+        self.grid.voxel_m
+    }
+
+    /// Index of the region's first voxel.
+    pub fn origin_voxel(&self) -> IVec3 {
+        self.grid.origin
+    }
+
+    /// Voxels along each axis (zero for an empty region).
+    pub fn dims(&self) -> IVec3 {
+        self.grid.dims
+    }
+
+    /// Lowest corner of the region [m].
+    pub fn min(&self) -> Vec3 {
+        self.grid.min()
+    }
+
+    /// Highest corner of the region [m].
+    pub fn max(&self) -> Vec3 {
+        self.grid.max()
+    }
+
+    /// The voxel containing `p` [m] (same indexing as [`VoxelMap::voxel_of`]).
+    pub fn voxel_of(&self, p: Vec3) -> IVec3 {
+        self.grid.voxel_of(p)
+    }
+
+    /// The state of voxel `v`; unknown outside the region.
+    pub fn state_at(&self, v: IVec3) -> VoxelState {
+        self.grid.state_at(v)
+    }
+
+    /// The state of the voxel containing `p` [m]; unknown outside the region.
+    pub fn state(&self, p: Vec3) -> VoxelState {
+        self.grid.state(p)
+    }
+
+    /// As [`VoxelMap::ray_counts`] (voxels outside the region read as unknown).
+    pub fn ray_counts(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayCounts {
+        self.grid.ray_counts(origin, dir, max_m, bounds)
+    }
+
     #[inline]
     fn sat_at(&self, x: usize, y: usize, z: usize) -> i64 {
-        let (sx, sy) = (self.dims.x as usize + 1, self.dims.y as usize + 1);
+        let (sx, sy) = (self.grid.dims.x as usize + 1, self.grid.dims.y as usize + 1);
         i64::from(self.sat[(z * sy + y) * sx + x])
     }
 
@@ -147,8 +225,8 @@ impl DenseGrid {
             return false;
         }
         let half = half_extents.abs();
-        let lo = self.voxel_of(center - half) - self.origin;
-        let hi = self.voxel_of(center + half) - self.origin + IVec3::ONE;
+        let lo = self.voxel_of(center - half) - self.grid.origin;
+        let hi = self.voxel_of(center + half) - self.grid.origin + IVec3::ONE;
         // An exact shortcut before the eight table lookups (most samples of a sparse map end
         // here): the box must lie inside the free voxels' bounding box, itself inside the
         // region. (A centre-voxel test as well cost more than it saved: measured.)
@@ -184,9 +262,9 @@ impl DenseGrid {
     #[cfg(test)]
     fn column_within_free_voxels(&self, x: f32, y: f32, half_extents: Vec3) -> bool {
         let half = half_extents.abs();
-        let v = self.voxel_m;
-        let lo = (self.origin + self.free_lo).as_vec3();
-        let hi = (self.origin + self.free_hi).as_vec3();
+        let v = self.grid.voxel_m;
+        let lo = (self.grid.origin + self.free_lo).as_vec3();
+        let hi = (self.grid.origin + self.free_hi).as_vec3();
         (x - half.x) / v >= lo.x
             && (y - half.y) / v >= lo.y
             && (x + half.x) / v < hi.x
@@ -198,12 +276,7 @@ impl DenseGrid {
     /// a voxel apart (`ceil(|b - a| / (voxel_m / 2))` steps), so a voxel the continuous sweep
     /// only grazes by less than a quarter voxel can be missed: inflate the box to be strict.
     pub fn segment_free(&self, a: Vec3, b: Vec3, half_extents: Vec3) -> bool {
-        sweep_points(a, b, self.voxel_m).all(|p| self.box_free(p, half_extents))
-    }
-
-    /// As [`VoxelMap::ray_counts`] (voxels outside the region read as unknown).
-    pub fn ray_counts(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayCounts {
-        walk_ray(origin, dir, max_m, bounds, self.voxel_m, |v| self.code(v))
+        sweep_points(a, b, self.grid.voxel_m).all(|p| self.box_free(p, half_extents))
     }
 }
 
@@ -339,8 +412,8 @@ mod tests {
             (hi + IVec3::ONE).as_vec3() * s,
         );
         let (flo, fhi) = (
-            (d.origin + d.free_lo).as_vec3() * s,
-            (d.origin + d.free_hi).as_vec3() * s,
+            (d.grid.origin + d.free_lo).as_vec3() * s,
+            (d.grid.origin + d.free_hi).as_vec3() * s,
         );
         let half = Vec3::new(0.35, 0.25, 0.2);
         let (mut accepted, mut state) = (0, 0x9e37_79b9u32);

@@ -19,7 +19,7 @@ mod hash;
 mod map;
 
 pub use config::{MapConfig, MapError};
-pub use dense::DenseGrid;
+pub use dense::{DenseGrid, RayGrid};
 pub use hash::{FastHasher, FastHasherBuilder};
 pub use map::{BLOCK_VOXELS, FACE_NEIGHBOURS, RayBounds, RayCounts, VoxelMap, VoxelState};
 /// The lattice walk, from the crate ground truth shares it with.

@@ -7,7 +7,7 @@ use glam::{IVec3, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{MapConfig, MapError};
-use crate::dense::DenseGrid;
+use crate::dense::{DenseGrid, RayGrid};
 use crate::hash::FastHasherBuilder;
 use voxel::Dda;
 
@@ -610,6 +610,12 @@ impl VoxelMap {
     /// table), e.g. 4.3 MB for 34 x 34 x 6 m at 0.2 m.
     pub fn dense(&self, min: Vec3, max: Vec3) -> DenseGrid {
         DenseGrid::from_map(self, min, max)
+    }
+
+    /// A dense copy of the voxels of `[min, max]` for ray queries only (no summed-area table:
+    /// what a gain evaluation reads, at no table cost); as [`VoxelMap::dense`] otherwise.
+    pub fn ray_grid(&self, min: Vec3, max: Vec3) -> RayGrid {
+        RayGrid::from_map(self, min, max)
     }
 }
 
