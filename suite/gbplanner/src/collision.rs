@@ -17,8 +17,9 @@ pub trait FreeSpace {
     /// voxel apart, both ends included).
     fn segment_free(&self, a: Vec3, b: Vec3, half_extents: Vec3) -> bool;
 
-    /// False only when no box centred at `(x, y, any z)` can be free (a cheap exact reject
-    /// before a sample's z is computed). Default: always possible.
+    /// False only when no box centred at `(x, y, any z)` can be free: a cheap reject before a
+    /// sample's z is computed, never false where some box is free (it may be true where none
+    /// is; `box_free` then decides). Default: always possible.
     fn column_may_be_free(&self, _x: f32, _y: f32, _half_extents: Vec3) -> bool {
         true
     }

@@ -9,8 +9,9 @@
 //! expected and found.
 //!
 //! Flying needs only `scores` and `offsets`: by default ([`Heads::Flight`]) the reconstruction
-//! head is cut from the graph before the engine sees it (the file is checked whole first), which
-//! removes about a third of tract's time per inference. [`Heads::All`] keeps it (parity checks).
+//! head is cut from the graph before the engine sees it (the file is checked whole first, and
+//! must re-encode losslessly, as the trainer's files do), which removes about a third of
+//! tract's time per inference. [`Heads::All`] keeps it (parity checks).
 //!
 //! `ort` dispatches through one process-wide API table: the first [`OnnxPolicy`] of a process
 //! chooses the backend ([`Backend`]); asking for another one later is an error, not a silent
@@ -105,6 +106,14 @@ pub enum ModelError {
     /// The backend is not compiled in.
     #[error("backend {0} is not compiled in (build with the `onnxruntime` feature)")]
     Unavailable(Backend),
+    /// The backend could not be started (this process then has no usable backend).
+    #[error("cannot start backend {backend}: {message}")]
+    Backend {
+        /// The backend asked for.
+        backend: Backend,
+        /// What went wrong.
+        message: String,
+    },
     /// Running the network failed.
     #[error("inference failed: {0}")]
     Inference(String),
@@ -131,15 +140,17 @@ pub struct PolicyOutputs {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Heads {
     /// `scores` and `offsets`, what flying reads; the training-only reconstruction head is cut
-    /// from the graph (the same two outputs, bit for bit: tested).
+    /// from the graph where the file re-encodes losslessly (the same two outputs, bit for bit
+    /// on tract: tested), else the engine runs the whole file and the head is not read.
     #[default]
     Flight,
     /// All three outputs.
     All,
 }
 
-/// The backend this process runs, set by the first model loaded.
-static ACTIVE_BACKEND: OnceLock<Backend> = OnceLock::new();
+/// The backend this process runs, set by the first model loaded, with its installation's error
+/// if it failed (then every later load fails with it: `ort` has no API table to run on).
+static ACTIVE_BACKEND: OnceLock<(Backend, Option<String>)> = OnceLock::new();
 /// The process's one `ort` environment (a backend allows only one per process).
 static ENVIRONMENT: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
 
@@ -148,15 +159,11 @@ fn activate(backend: &Backend) -> Result<(), ModelError> {
     if matches!(backend, Backend::OnnxRuntime(_)) && !cfg!(feature = "onnxruntime") {
         return Err(ModelError::Unavailable(backend.clone()));
     }
-    let mut install_error = None;
-    let active = ACTIVE_BACKEND.get_or_init(|| {
-        install_error = install(backend).err();
-        backend.clone()
-    });
-    if let Some(message) = install_error {
-        return Err(ModelError::Load {
-            path: PathBuf::from(backend.to_string()),
-            message,
+    let (active, failed) = ACTIVE_BACKEND.get_or_init(|| (backend.clone(), install(backend).err()));
+    if let Some(message) = failed {
+        return Err(ModelError::Backend {
+            backend: active.clone(),
+            message: message.clone(),
         });
     }
     if active != backend {
@@ -185,41 +192,51 @@ fn install(backend: &Backend) -> Result<(), String> {
 /// in (`ort`'s `alternative-backend`), `ort` never reads a dynamic library's table itself
 /// (`ort::init_from` only loads the library, and the first session then panics), so this does
 /// the two steps `ort` would: `OrtGetApiBase`, then `GetApi(ORT_API_VERSION)`.
-// The crate's second `unsafe`: calling into the C library the user named.
+// `unsafe` here: calling into the C library the user named (the crate's other uses are the
+// projection's AVX2 dispatch).
 #[cfg(feature = "onnxruntime")]
 #[allow(unsafe_code)]
 fn install_onnxruntime(path: &Path) -> Result<(), String> {
     use std::ffi::CStr;
-    let name = path.display();
     // SAFETY: loading runs the library's initialisers; it is the ONNX Runtime the user chose.
-    let lib = unsafe { libloading::Library::new(path) }.map_err(|e| format!("{name}: {e}"))?;
+    // (libloading's error names the file.)
+    let lib = unsafe { libloading::Library::new(path) }.map_err(|e| e.to_string())?;
     // SAFETY: every ONNX Runtime exports `OrtGetApiBase` with this signature
     // (onnxruntime_c_api.h), returning a pointer to a static table.
     let base = unsafe {
-        let get: libloading::Symbol<'_, unsafe extern "C" fn() -> *const ort::sys::OrtApiBase> =
-            lib.get(b"OrtGetApiBase\0")
-                .map_err(|e| format!("{name}: not an ONNX Runtime library: {e}"))?;
+        let get: libloading::Symbol<
+            '_,
+            unsafe extern "system" fn() -> *const ort::sys::OrtApiBase,
+        > = lib
+            .get(b"OrtGetApiBase\0")
+            .map_err(|e| format!("not an ONNX Runtime library: {e}"))?;
         get()
     };
     if base.is_null() {
-        return Err(format!("{name}: OrtGetApiBase returned nothing"));
+        return Err("OrtGetApiBase returned nothing".into());
     }
-    // SAFETY: `base` points to the library's static `OrtApiBase`; its version string is a
-    // static NUL-terminated string, and `GetApi` returns null or a static table.
+    // SAFETY: `base` points to the library's static `OrtApiBase`; its version string is null
+    // or a static NUL-terminated string, and `GetApi` returns null or a static table at least
+    // as long as the version asked for (ONNX Runtime only appends to it).
     let (version, api) = unsafe {
-        let version = CStr::from_ptr(((*base).GetVersionString)())
-            .to_string_lossy()
-            .into_owned();
+        let text = ((*base).GetVersionString)();
+        let version = if text.is_null() {
+            "(no version)".to_string()
+        } else {
+            CStr::from_ptr(text).to_string_lossy().into_owned()
+        };
         (version, ((*base).GetApi)(ort::sys::ORT_API_VERSION))
     };
     if api.is_null() {
         return Err(format!(
-            "{name}: ONNX Runtime {version} does not provide C API version {} (too old?)",
+            "ONNX Runtime {version} does not provide C API version {} (too old?)",
             ort::sys::ORT_API_VERSION
         ));
     }
     // SAFETY: non-null, so it points to the library's static table of the requested version.
-    ort::set_api(unsafe { (*api).clone() });
+    if !ort::set_api(unsafe { (*api).clone() }) {
+        return Err("ort already runs on another API table".into());
+    }
     // The table's functions live in the library: it stays loaded for the process.
     std::mem::forget(lib);
     Ok(())
@@ -231,6 +248,8 @@ pub struct OnnxPolicy {
     path: PathBuf,
     backend: Backend,
     heads: Heads,
+    /// The engine runs the graph without its reconstruction head.
+    pruned: bool,
 }
 
 impl std::fmt::Debug for OnnxPolicy {
@@ -271,18 +290,19 @@ impl OnnxPolicy {
             message: e.to_string(),
         };
         let mut proto = check_declared(bytes, path)?;
-        let pruned;
-        let bytes = match heads {
-            Heads::All => bytes,
-            Heads::Flight => {
-                // The engines drop the nodes no remaining output needs.
+        // Flight: the graph without the reconstruction output (the engines drop the nodes no
+        // remaining output needs). Only where decoding and re-encoding the file loses nothing:
+        // tract's onnx.proto lacks a few newer fields, and a file using them goes to the engine
+        // whole (its head is then computed and not read).
+        let flight_bytes =
+            (heads == Heads::Flight && prost::Message::encode_to_vec(&proto) == bytes).then(|| {
                 if let Some(graph) = proto.graph.as_mut() {
                     graph.output.retain(|o| o.name != OUTPUT_NAMES[2]);
                 }
-                pruned = prost::Message::encode_to_vec(&proto);
-                &pruned[..]
-            }
-        };
+                prost::Message::encode_to_vec(&proto)
+            });
+        let pruned = flight_bytes.is_some();
+        let bytes = flight_bytes.as_deref().unwrap_or(bytes);
         activate(&backend)?;
         let env = ENVIRONMENT
             .get_or_init(|| ort::init().build().map_err(|e| e.to_string()))
@@ -296,12 +316,13 @@ impl OnnxPolicy {
             .map_err(|e| load_err(&e))?
             .commit_from_memory(bytes)
             .map_err(|e| load_err(&e))?;
-        check_contract(&session, path, heads)?;
+        check_contract(&session, path, pruned)?;
         Ok(OnnxPolicy {
             session,
             path: path.to_path_buf(),
             backend,
             heads,
+            pruned,
         })
     }
 
@@ -313,6 +334,12 @@ impl OnnxPolicy {
     /// The backend running it.
     pub fn backend(&self) -> &Backend {
         &self.backend
+    }
+
+    /// True when the engine runs the graph without its reconstruction head ([`Heads::Flight`]
+    /// on a file that re-encodes losslessly, as every file the trainer writes does).
+    pub fn is_pruned(&self) -> bool {
+        self.pruned
     }
 
     /// Runs the network on one input of [`INPUT_LEN`] floats (window-major, then rows, then
@@ -521,14 +548,15 @@ fn outlet_info(o: &ort::value::Outlet) -> TensorInfo {
     }
 }
 
-/// Checks the engine's inputs and outputs against the contract (the flight heads alone for
-/// [`Heads::Flight`]).
-fn check_contract(session: &Session, path: &Path, heads: Heads) -> Result<(), ModelError> {
+/// Checks the engine's inputs and outputs against the contract (the flight heads alone for a
+/// `pruned` graph).
+fn check_contract(session: &Session, path: &Path, pruned: bool) -> Result<(), ModelError> {
     let inputs: Vec<TensorInfo> = session.inputs().iter().map(outlet_info).collect();
     let outputs: Vec<TensorInfo> = session.outputs().iter().map(outlet_info).collect();
     check_side(&INPUTS, &inputs, path)?;
-    match heads {
-        Heads::All => check_side(&OUTPUTS, &outputs, path),
-        Heads::Flight => check_side(&FLIGHT_OUTPUTS, &outputs, path),
-    }
+    check_side(
+        if pruned { &FLIGHT_OUTPUTS } else { &OUTPUTS },
+        &outputs,
+        path,
+    )
 }

@@ -22,9 +22,11 @@
 //!   within 1e-5 rad of a cell edge can land one cell off the exact f64 bin, below the
 //!   sensor's angular noise and the f32 rounding of rotated points anyway.
 //!
-//! Both end in a scalar scatter of each point's squared range into its cell (about 3 ns per
-//! point on the 2-core development VM, most of what the by-ray path costs). Figures:
-//! BENCHMARKS.md.
+//! The angle kernel ends in a scalar scatter of each point's squared range into its cell
+//! (about 1 ns per point on the 2-core development VM). A scan with a return on every ray, in
+//! ray order (the simulator's underground), skips the scatter on the by-ray path: the table cuts
+//! the rays into runs of laser groups that share their cells, and a vectorised minimum per
+//! channel over each run replaces it (module `ray_table`). Figures: BENCHMARKS.md.
 
 use std::collections::VecDeque;
 use std::f64::consts::{PI, TAU};
@@ -378,8 +380,9 @@ impl Projector {
     /// Bins `points` (moved by `motion`, if any) into `cells`: squared range, nearest per cell,
     /// trash at index `rows * cols`. On x86-64 CPUs with AVX2 the same code runs compiled for
     /// it (twice the lanes; the same IEEE operations, so the same bits).
-    // The crate's one `unsafe`: calling a function compiled for a CPU feature, after checking
-    // that the CPU has it (the alternative, `-C target-cpu`, would bind the binary to a CPU).
+    // `unsafe` here (and in `bin_every_ray`): calling a function compiled for a CPU feature,
+    // after checking that the CPU has it (the alternative, `-C target-cpu`, would bind the
+    // binary to a CPU).
     #[allow(unsafe_code)]
     fn bin_by_angle(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
@@ -439,13 +442,18 @@ impl Projector {
         ray_of_point: &[u32],
         table: &RayTable,
         cells: &mut [f32],
-        dense: &mut Vec<f32>,
+        r2_m2: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
         by_angle.clear();
         let lut = table.cells();
-        if points.len() == lut.len() && is_identity(ray_of_point) {
-            self.bin_every_ray(points, table, cells, dense, by_angle);
+        // Runs pay off when they are long (the VLP-16: 180 runs over 28,800 rays); a sensor
+        // whose groups do not repeat keeps the scatter.
+        if points.len() == lut.len()
+            && table.runs().len() * 4 <= lut.len()
+            && is_identity(ray_of_point)
+        {
+            self.bin_every_ray(points, table, cells, r2_m2, by_angle);
             return;
         }
         for (p, &ray) in points.iter().zip(ray_of_point) {
@@ -463,7 +471,7 @@ impl Projector {
     }
 
     /// [`Self::bin_by_ray`] for a scan with a return on every ray, in ray order: squared
-    /// ranges into `dense` (one vectorised pass), then per run of groups a minimum over the
+    /// ranges into `r2_m2` (one vectorised pass), then per run of groups a minimum over the
     /// groups, channel for channel (vectorised too), and one update per channel and run. The
     /// same points reach the same cells as by the scatter, so the image is the same, bit for
     /// bit (a minimum does not depend on the order it is taken in).
@@ -474,18 +482,18 @@ impl Projector {
         points: &[Vec3],
         table: &RayTable,
         cells: &mut [f32],
-        dense: &mut Vec<f32>,
+        r2_m2: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, the only feature `runs_avx2` is compiled for.
-            unsafe { self.runs_avx2(points, table, cells, dense, by_angle) };
+            unsafe { self.runs_avx2(points, table, cells, r2_m2, by_angle) };
         } else {
-            self.runs_kernel(points, table, cells, dense, by_angle);
+            self.runs_kernel(points, table, cells, r2_m2, by_angle);
         }
         #[cfg(not(target_arch = "x86_64"))]
-        self.runs_kernel(points, table, cells, dense, by_angle);
+        self.runs_kernel(points, table, cells, r2_m2, by_angle);
         self.bin_by_angle(by_angle, None, cells);
     }
 
@@ -497,10 +505,10 @@ impl Projector {
         points: &[Vec3],
         table: &RayTable,
         cells: &mut [f32],
-        dense: &mut Vec<f32>,
+        r2_m2: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
-        self.runs_kernel(points, table, cells, dense, by_angle);
+        self.runs_kernel(points, table, cells, r2_m2, by_angle);
     }
 
     /// The squared ranges and the per-run minima of [`Self::bin_every_ray`]; the points it
@@ -511,15 +519,15 @@ impl Projector {
         points: &[Vec3],
         table: &RayTable,
         cells: &mut [f32],
-        dense: &mut Vec<f32>,
+        r2_m2: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
         let lut = table.cells();
         let g = table.group();
-        dense.clear();
+        r2_m2.clear();
         // Points the kernel must decide (degenerate, NaN) do not take part in the minimum.
         let mut degenerate = 0u32;
-        dense.extend(points.iter().map(|p| {
+        r2_m2.extend(points.iter().map(|p| {
             // The kernel's squared range, term for term (the same bits).
             let r2 = (p.x * p.x + p.y * p.y) + p.z * p.z;
             let ok = r2 >= MIN_BY_RAY_R2_M2;
@@ -527,8 +535,8 @@ impl Projector {
             if ok { r2 } else { f32::INFINITY }
         }));
         // Then one group's running minimum.
-        dense.resize(points.len() + g, 0.0);
-        let (dense, acc) = dense.split_at_mut(points.len());
+        r2_m2.resize(points.len() + g, 0.0);
+        let (r2_m2, acc) = r2_m2.split_at_mut(points.len());
         if degenerate > 0 {
             by_angle.extend(points.iter().zip(lut).filter_map(|(p, &cell)| {
                 let r2 = (p.x * p.x + p.y * p.y) + p.z * p.z;
@@ -537,7 +545,7 @@ impl Projector {
         }
         for run in table.runs() {
             let first = run.first_group as usize * g;
-            let rays = &dense[first..first + run.groups as usize * g];
+            let rays = &r2_m2[first..first + run.groups as usize * g];
             run_minimum(rays, acc);
             for (c, (&cell, &nearest)) in lut[first..first + g].iter().zip(acc.iter()).enumerate() {
                 if cell == BY_ANGLE {
@@ -583,7 +591,7 @@ impl Projector {
                     &rays.ray_of_point,
                     t,
                     cells,
-                    &mut scratch.dense,
+                    &mut scratch.r2_m2,
                     &mut scratch.by_angle,
                 )
             }
@@ -604,7 +612,7 @@ impl Projector {
 }
 
 /// The nearest squared range per channel over a run's groups: `rays` holds whole groups of
-/// `acc.len()` values, none NaN (degenerate points read infinity in `dense`).
+/// `acc.len()` values, none NaN (degenerate points read infinity in `r2_m2`).
 #[inline(always)]
 fn run_minimum(rays: &[f32], acc: &mut [f32]) {
     match acc.len() {
@@ -648,8 +656,8 @@ fn keep_nearer(c: &mut f32, d: f32) {
 #[derive(Debug, Clone, Default)]
 struct Scratch {
     cells: Vec<f32>,
-    /// Squared range per ray (the every-ray path).
-    dense: Vec<f32>,
+    /// Squared range per ray, then one group's running minima (the every-ray path) [m²].
+    r2_m2: Vec<f32>,
     by_angle: Vec<Vec3>,
 }
 

@@ -13,6 +13,11 @@ fn the_flight_heads_equal_the_whole_graphs_bit_for_bit() {
     let bytes = std::fs::read(&path).unwrap();
     let mut flight = OnnxPolicy::from_bytes(&bytes, &path, Backend::Tract).unwrap();
     let mut whole = OnnxPolicy::from_bytes_with(&bytes, &path, Backend::Tract, Heads::All).unwrap();
+    assert!(
+        flight.is_pruned(),
+        "the trainer's file re-encodes losslessly: the head is cut"
+    );
+    assert!(!whole.is_pruned());
     let mut state = 0x9e37_79b9_7f4a_7c15u64;
     for k in 0..16 {
         // Range images as the projection makes them: values in (0, 1], many at 1 (no return).

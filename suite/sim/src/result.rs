@@ -131,7 +131,7 @@ pub struct ShadowSummary {
     pub planner: String,
     /// Statistics of its `plan()` wall time [s] (apart from the planner's, never charged).
     pub compute_time_s: TimeStats,
-    /// Statistics of its `observe()` wall time [s].
+    /// Statistics of its `observe()` wall time [s] (beside coverage, as the planner's).
     pub mapping_time_s: TimeStats,
     /// Calls at which its path was flown instead of the planner's.
     pub take_overs: usize,
@@ -275,7 +275,8 @@ pub struct EpisodeResult {
     pub paths_planned: usize,
     /// Statistics of `plan()` wall time [s].
     pub compute_time_s: TimeStats,
-    /// Statistics of `observe()` wall time (map building) [s].
+    /// Statistics of `observe()` wall time (map building) [s], measured while ground-truth
+    /// coverage runs on the other core (with two threads).
     pub mapping_time_s: TimeStats,
     /// Collisions counted (an episode ends at the first).
     pub collisions: usize,

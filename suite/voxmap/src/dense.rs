@@ -143,6 +143,15 @@ impl RayGrid {
     }
 }
 
+/// A dense grid answers every query of its [`RayGrid`] (states, rays, geometry).
+impl std::ops::Deref for DenseGrid {
+    type Target = RayGrid;
+
+    fn deref(&self) -> &RayGrid {
+        &self.grid
+    }
+}
+
 impl DenseGrid {
     pub(crate) fn from_map(map: &VoxelMap, min: Vec3, max: Vec3) -> Self {
         let grid = RayGrid::from_map(map, min, max);
@@ -160,56 +169,6 @@ impl DenseGrid {
             free_hi,
             free_xy_m,
         }
-    }
-
-    /// The region's voxels, for ray queries.
-    pub fn rays(&self) -> &RayGrid {
-        &self.grid
-    }
-
-    /// Edge length of a voxel [m].
-    pub fn voxel_m(&self) -> f32 {
-        self.grid.voxel_m
-    }
-
-    /// Index of the region's first voxel.
-    pub fn origin_voxel(&self) -> IVec3 {
-        self.grid.origin
-    }
-
-    /// Voxels along each axis (zero for an empty region).
-    pub fn dims(&self) -> IVec3 {
-        self.grid.dims
-    }
-
-    /// Lowest corner of the region [m].
-    pub fn min(&self) -> Vec3 {
-        self.grid.min()
-    }
-
-    /// Highest corner of the region [m].
-    pub fn max(&self) -> Vec3 {
-        self.grid.max()
-    }
-
-    /// The voxel containing `p` [m] (same indexing as [`VoxelMap::voxel_of`]).
-    pub fn voxel_of(&self, p: Vec3) -> IVec3 {
-        self.grid.voxel_of(p)
-    }
-
-    /// The state of voxel `v`; unknown outside the region.
-    pub fn state_at(&self, v: IVec3) -> VoxelState {
-        self.grid.state_at(v)
-    }
-
-    /// The state of the voxel containing `p` [m]; unknown outside the region.
-    pub fn state(&self, p: Vec3) -> VoxelState {
-        self.grid.state(p)
-    }
-
-    /// As [`VoxelMap::ray_counts`] (voxels outside the region read as unknown).
-    pub fn ray_counts(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayCounts {
-        self.grid.ray_counts(origin, dir, max_m, bounds)
     }
 
     #[inline]
