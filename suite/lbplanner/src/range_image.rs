@@ -37,7 +37,7 @@ use planning::{Pose, Scan, wrap_angle};
 use serde::{Deserialize, Serialize};
 
 use crate::fast_atan::{atan_unit_pair, unfold};
-use crate::ray_table::{BY_ANGLE, RayTable};
+use crate::ray_table::{BY_ANGLE, RayTable, Run};
 
 /// Number of range images the policy stacks (the paper's N_L = 3).
 pub const WINDOW_LEN: usize = 3;
@@ -343,7 +343,7 @@ impl Projector {
     #[inline(always)]
     fn cell(&self, p: Vec3) -> (u32, f32) {
         let rho2 = p.x * p.x + p.y * p.y;
-        let r2 = rho2 + p.z * p.z;
+        let r2 = squared_range(p);
         let rho = rho2.sqrt();
         let (ax, ay, az) = (p.x.abs(), p.y.abs(), p.z.abs());
         let (mn_a, mx_a) = if ax < ay { (ax, ay) } else { (ay, ax) };
@@ -447,18 +447,15 @@ impl Projector {
     ) {
         by_angle.clear();
         let lut = table.cells();
-        // Runs pay off when they are long (the VLP-16: 180 runs over 28,800 rays); a sensor
-        // whose groups do not repeat keeps the scatter.
-        if points.len() == lut.len()
-            && table.runs().len() * 4 <= lut.len()
+        if let Some(runs) = table.binning_runs()
+            && points.len() == lut.len()
             && is_identity(ray_of_point)
         {
-            self.bin_every_ray(points, table, cells, r2_m2, by_angle);
+            self.bin_every_ray(points, table, runs, cells, r2_m2, by_angle);
             return;
         }
         for (p, &ray) in points.iter().zip(ray_of_point) {
-            // The kernel's squared range, term for term (the same bits).
-            let r2 = (p.x * p.x + p.y * p.y) + p.z * p.z;
+            let r2 = squared_range(*p);
             let cell = lut.get(ray as usize).copied().unwrap_or(BY_ANGLE);
             // Below a millimetre the kernel drops a point (its direction is undefined at 0).
             if cell == BY_ANGLE || !(r2 >= MIN_BY_RAY_R2_M2) {
@@ -481,6 +478,7 @@ impl Projector {
         &self,
         points: &[Vec3],
         table: &RayTable,
+        runs: &[Run],
         cells: &mut [f32],
         r2_m2: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
@@ -488,12 +486,12 @@ impl Projector {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, the only feature `runs_avx2` is compiled for.
-            unsafe { self.runs_avx2(points, table, cells, r2_m2, by_angle) };
+            unsafe { self.runs_avx2(points, table, runs, cells, r2_m2, by_angle) };
         } else {
-            self.runs_kernel(points, table, cells, r2_m2, by_angle);
+            self.runs_kernel(points, table, runs, cells, r2_m2, by_angle);
         }
         #[cfg(not(target_arch = "x86_64"))]
-        self.runs_kernel(points, table, cells, r2_m2, by_angle);
+        self.runs_kernel(points, table, runs, cells, r2_m2, by_angle);
         self.bin_by_angle(by_angle, None, cells);
     }
 
@@ -504,11 +502,12 @@ impl Projector {
         &self,
         points: &[Vec3],
         table: &RayTable,
+        runs: &[Run],
         cells: &mut [f32],
         r2_m2: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
-        self.runs_kernel(points, table, cells, r2_m2, by_angle);
+        self.runs_kernel(points, table, runs, cells, r2_m2, by_angle);
     }
 
     /// The squared ranges and the per-run minima of [`Self::bin_every_ray`]; the points it
@@ -518,6 +517,7 @@ impl Projector {
         &self,
         points: &[Vec3],
         table: &RayTable,
+        runs: &[Run],
         cells: &mut [f32],
         r2_m2: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
@@ -528,8 +528,7 @@ impl Projector {
         // Points the kernel must decide (degenerate, NaN) do not take part in the minimum.
         let mut degenerate = 0u32;
         r2_m2.extend(points.iter().map(|p| {
-            // The kernel's squared range, term for term (the same bits).
-            let r2 = (p.x * p.x + p.y * p.y) + p.z * p.z;
+            let r2 = squared_range(*p);
             let ok = r2 >= MIN_BY_RAY_R2_M2;
             degenerate += u32::from(!ok);
             if ok { r2 } else { f32::INFINITY }
@@ -538,12 +537,18 @@ impl Projector {
         r2_m2.resize(points.len() + g, 0.0);
         let (r2_m2, acc) = r2_m2.split_at_mut(points.len());
         if degenerate > 0 {
-            by_angle.extend(points.iter().zip(lut).filter_map(|(p, &cell)| {
-                let r2 = (p.x * p.x + p.y * p.y) + p.z * p.z;
-                (cell != BY_ANGLE && !(r2 >= MIN_BY_RAY_R2_M2)).then_some(*p)
-            }));
+            // Those points read infinity (as do overflowing ones, which never win a cell either
+            // way); the kernel decides them.
+            by_angle.extend(
+                points
+                    .iter()
+                    .zip(lut)
+                    .zip(&*r2_m2)
+                    .filter(|((_, cell), r2)| **cell != BY_ANGLE && **r2 == f32::INFINITY)
+                    .map(|((p, _), _)| *p),
+            );
         }
-        for run in table.runs() {
+        for run in runs {
             let first = run.first_group as usize * g;
             let rays = &r2_m2[first..first + run.groups as usize * g];
             run_minimum(rays, acc);
@@ -640,6 +645,12 @@ fn run_minimum_of<const G: usize>(rays: &[f32], acc: &mut [f32]) {
         }
     }
     acc.copy_from_slice(&nearest);
+}
+
+/// A point's squared range [m²], as every path computes it (the same bits, so the paths agree).
+#[inline(always)]
+fn squared_range(p: Vec3) -> f32 {
+    (p.x * p.x + p.y * p.y) + p.z * p.z
 }
 
 /// Squared range below which a point is binned by angle, never by ray (1 mm) [m^2].

@@ -71,19 +71,12 @@ fn group_period(cells: &[u32]) -> usize {
 /// Cuts `cells` (whole groups of `group` rays) into runs of groups with equal cells.
 fn runs_of(cells: &[u32], group: usize) -> Vec<Run> {
     let mut runs: Vec<Run> = Vec::new();
-    for (g, rays) in cells.chunks_exact(group).enumerate() {
-        let g = g as u32;
+    let groups: Vec<&[u32]> = cells.chunks_exact(group).collect();
+    for (g, rays) in groups.iter().enumerate() {
         match runs.last_mut() {
-            Some(run)
-                if {
-                    let first = run.first_group as usize * group;
-                    &cells[first..first + group] == rays
-                } =>
-            {
-                run.groups += 1
-            }
+            Some(run) if groups[run.first_group as usize] == *rays => run.groups += 1,
             _ => runs.push(Run {
-                first_group: g,
+                first_group: g as u32,
                 groups: 1,
             }),
         }
@@ -153,8 +146,15 @@ impl RayTable {
     }
 
     /// The runs of groups with equal cells, in ray order, covering every ray.
+    #[cfg(test)]
     pub(crate) fn runs(&self) -> &[Run] {
         &self.runs
+    }
+
+    /// The runs, when they are long enough to bin by (the VLP-16: 180 runs over 28,800 rays);
+    /// `None` for a sensor whose groups hardly repeat, which keeps the scatter.
+    pub(crate) fn binning_runs(&self) -> Option<&[Run]> {
+        (self.runs.len() * 4 <= self.cells.len()).then_some(&self.runs[..])
     }
 }
 
