@@ -4,6 +4,7 @@
 //! Planners depend on this crate only, never on the simulator, so they *cannot* name the
 //! ground-truth world or its coverage: a planner knows the robot's own state and its scans.
 
+pub mod fast_atan;
 pub mod frames;
 pub mod planner;
 pub mod robot;

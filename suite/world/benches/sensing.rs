@@ -1,5 +1,5 @@
-//! Criterion benches of the sensing hot path: one full VLP-16 sweep (28,800 rays, one thread)
-//! and its coverage integration, in the T world and the mine world.
+//! Criterion benches of the sensing hot path: one full VLP-16 sweep (28,800 rays; the world's
+//! rasteriser, the wide BVH alone, parry3d) and its coverage integration, in the T and the mine.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::path::PathBuf;
@@ -38,6 +38,9 @@ fn sensing(c: &mut Criterion) {
         let label = name.trim_end_matches(".yaml");
         c.bench_function(&format!("sweep_1thread/{label}"), |b| {
             b.iter(|| lidar.sweep(&world, &pose, 0, false));
+        });
+        c.bench_function(&format!("sweep_1thread_bvh/{label}"), |b| {
+            b.iter(|| lidar.sweep(world.bvh(), &pose, 0, false));
         });
         c.bench_function(&format!("sweep_1thread_parry/{label}"), |b| {
             b.iter(|| lidar.sweep(&Parry(&world), &pose, 0, false));

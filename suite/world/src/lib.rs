@@ -6,8 +6,10 @@
 pub mod bvh;
 pub mod coverage;
 pub mod lidar;
+pub mod raster;
 pub mod world;
 
 pub use coverage::Coverage;
 pub use lidar::{Lidar, LidarConfig, LidarConfigError, Ranges};
+pub use raster::RasterCaster;
 pub use world::{RayCaster, RobotBox, World, WorldError};

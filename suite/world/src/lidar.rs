@@ -143,13 +143,11 @@ impl Lidar {
     pub fn ray_ends(&self, ranges: &Ranges, pose: &Pose) -> Vec<Vec3> {
         let origin = pose.position_m.as_vec3();
         let max = self.config.max_range_m as f32;
-        let (s, c) = (pose.yaw_rad as f32).sin_cos();
+        let (s, c) = Self::yaw_sin_cos(pose);
         self.dirs_body
             .iter()
             .zip(ranges)
-            .map(|(d, r)| {
-                origin + Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z) * r.unwrap_or(max)
-            })
+            .map(|(d, r)| origin + Self::world_direction(*d, s, c) * r.unwrap_or(max))
             .collect()
     }
 
@@ -158,8 +156,9 @@ impl Lidar {
         1.0 / self.config.rate_hz
     }
 
-    /// Casts every ray from `pose`. `parallel` spreads rays over rayon's threads; the result
-    /// is the same either way. Noise (if configured) is drawn from `noise_seed` in ray order.
+    /// Casts every ray from `pose` (through [`RayCaster::cast_sweep`]). `parallel` spreads the
+    /// work over rayon's threads; the result is the same either way. Noise (if configured) is
+    /// drawn from `noise_seed` in ray order.
     pub fn sweep(
         &self,
         caster: &impl RayCaster,
@@ -167,13 +166,39 @@ impl Lidar {
         noise_seed: u64,
         parallel: bool,
     ) -> Ranges {
+        let mut ranges = caster.cast_sweep(self, pose, parallel);
+        let max = self.config.max_range_m as f32;
+        if self.config.range_noise_std_m > 0.0 {
+            let mut rng = ChaCha8Rng::seed_from_u64(noise_seed);
+            let std = self.config.range_noise_std_m as f32;
+            for r in ranges.iter_mut().flatten() {
+                // Box-Muller; one normal per return keeps the stream aligned with the rays.
+                let u1: f32 = rng.random::<f32>().max(f32::MIN_POSITIVE);
+                let u2: f32 = rng.random();
+                let n = (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos();
+                *r = (*r + std * n).clamp(0.0, max);
+            }
+        }
+        ranges
+    }
+
+    /// Every ray from `pose`, one [`RayCaster::cast`] each, in casting order (over rayon's
+    /// threads when `parallel`): the default of [`RayCaster::cast_sweep`], and its reference.
+    pub fn cast_each<C: RayCaster + ?Sized>(
+        &self,
+        caster: &C,
+        pose: &Pose,
+        parallel: bool,
+    ) -> Ranges {
         let origin = pose.position_m.as_vec3();
-        let (s, c) = (pose.yaw_rad as f32).sin_cos();
+        let (s, c) = Self::yaw_sin_cos(pose);
         let max = self.config.max_range_m as f32;
         let cast = |&i: &u32| {
-            let d = self.dirs_body[i as usize];
-            let dir = Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z);
-            caster.cast(origin, dir, max)
+            caster.cast(
+                origin,
+                Self::world_direction(self.dirs_body[i as usize], s, c),
+                max,
+            )
         };
         let in_cast_order: Ranges = if parallel {
             self.cast_order
@@ -188,18 +213,19 @@ impl Lidar {
         for (&i, r) in self.cast_order.iter().zip(in_cast_order) {
             ranges[i as usize] = r;
         }
-        if self.config.range_noise_std_m > 0.0 {
-            let mut rng = ChaCha8Rng::seed_from_u64(noise_seed);
-            let std = self.config.range_noise_std_m as f32;
-            for r in ranges.iter_mut().flatten() {
-                // Box-Muller; one normal per return keeps the stream aligned with the rays.
-                let u1: f32 = rng.random::<f32>().max(f32::MIN_POSITIVE);
-                let u2: f32 = rng.random();
-                let n = (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos();
-                *r = (*r + std * n).clamp(0.0, max);
-            }
-        }
         ranges
+    }
+
+    /// `(sin, cos)` of the pose's yaw, as every caster rotates the rays by it.
+    pub fn yaw_sin_cos(pose: &Pose) -> (f32, f32) {
+        (pose.yaw_rad as f32).sin_cos()
+    }
+
+    /// The world-frame direction of body direction `d` at yaw `(s, c)` (the same bits for
+    /// every caster, so their ranges can be compared exactly).
+    #[inline(always)]
+    pub fn world_direction(d: Vec3, s: f32, c: f32) -> Vec3 {
+        Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z)
     }
 
     /// The scan (returns only, body frame) of a sweep, with the ray of each return.

@@ -8,6 +8,8 @@ use parry3d::shape::{Cuboid, TriMesh};
 use scenario::{Scenario, ScenarioError, SurfaceMesh};
 
 use crate::bvh::BvhCaster;
+use crate::lidar::{Lidar, Ranges};
+use crate::raster::RasterCaster;
 use planning::Pose;
 pub use planning::RobotBox;
 
@@ -18,6 +20,15 @@ pub use planning::RobotBox;
 pub trait RayCaster: Sync {
     /// Distance [m] along the unit direction `dir` to the first surface within `max_m`.
     fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<f32>;
+
+    /// One sweep of `lidar` from `pose`: the range of every ray, in
+    /// [`Lidar::directions_body`] order (`None`: no surface within the maximum range), cast
+    /// over rayon's threads when `parallel`. The default casts ray by ray
+    /// ([`Lidar::cast_each`]); a caster that exploits the rays' shared origin overrides it
+    /// with the same ranges.
+    fn cast_sweep(&self, lidar: &Lidar, pose: &Pose, parallel: bool) -> Ranges {
+        lidar.cast_each(self, pose, parallel)
+    }
 }
 
 /// Why a world could not be built from a scenario.
@@ -35,6 +46,7 @@ pub enum WorldError {
 pub struct World {
     mesh: TriMesh,
     rays: BvhCaster,
+    sweeps: RasterCaster,
     surface: SurfaceMesh,
     lo: Vec3,
     hi: Vec3,
@@ -69,6 +81,7 @@ impl World {
         Ok(World {
             mesh,
             rays: BvhCaster::new(&surface),
+            sweeps: RasterCaster::new(&surface),
             surface,
             lo: Vec3::from(lo),
             hi: Vec3::from(hi),
@@ -195,10 +208,22 @@ impl World {
     }
 }
 
-/// Ray casts go through the wide BVH; see [`crate::bvh`].
+/// Single rays go through the wide BVH ([`crate::bvh`]), sweeps through the rasteriser
+/// ([`crate::raster`]); both give the same ranges (tests).
 impl RayCaster for World {
     fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<f32> {
         self.rays.cast(origin, dir, max_m)
+    }
+
+    fn cast_sweep(&self, lidar: &Lidar, pose: &Pose, parallel: bool) -> Ranges {
+        self.sweeps.cast_sweep(lidar, pose, parallel)
+    }
+}
+
+impl World {
+    /// The wide BVH alone (its sweeps cast ray by ray): the reference of the rasteriser.
+    pub fn bvh(&self) -> &BvhCaster {
+        &self.rays
     }
 }
 
