@@ -1,5 +1,6 @@
 //! The policy's range images from scans recorded in flight over the evaluation worlds: a
-//! window that bins the newest scan by its rays gives, bit for bit, the by-angle projection.
+//! window that bins the newest scan by its rays (by runs of laser groups when every ray
+//! returns, ray by ray otherwise) gives, bit for bit, the by-angle projection.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::path::Path;
@@ -20,8 +21,8 @@ impl Recorder for AllScans {
     }
 }
 
-/// Scans of a 12 s `gap` flight from the world's start.
-fn flight(name: &str) -> Vec<Arc<Scan>> {
+/// Scans of a 12 s `gap` flight from the world's start, with a LiDAR of `max_range_m`.
+fn flight(name: &str, max_range_m: f64) -> Vec<Arc<Scan>> {
     let file =
         Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/eval/{name}.yaml"));
     let scenario = scenario::load(&file).unwrap();
@@ -30,6 +31,10 @@ fn flight(name: &str) -> Vec<Arc<Scan>> {
     let config = EpisodeConfig {
         budget_s: Some(12.0),
         compute_charge: ComputeCharge::None,
+        lidar: world::LidarConfig {
+            max_range_m,
+            ..world::LidarConfig::default()
+        },
         ..EpisodeConfig::default()
     };
     let setup = EpisodeSetup::new(&world, &scenario, scenario.seed);
@@ -41,20 +46,41 @@ fn flight(name: &str) -> Vec<Arc<Scan>> {
 #[test]
 fn binning_by_ray_equals_binning_by_angle_on_recorded_scans() {
     let projector = Projector::new(RangeImageConfig::default()).unwrap();
-    for name in ["t-junction", "square-circuit", "mine"] {
-        let scans = flight(name);
+    // The eval worlds are closed within the VLP-16's 100 m: every ray returns. A 10 m LiDAR
+    // in the mine leaves some rays without a return (binned ray by ray instead of by runs).
+    let (mut every_ray_windows, mut some_ray_windows) = (0, 0);
+    for (name, max_range_m) in [
+        ("t-junction", 100.0),
+        ("square-circuit", 100.0),
+        ("mine", 100.0),
+        ("mine", 10.0),
+    ] {
+        let scans = flight(name, max_range_m);
         assert!(scans.len() >= 100, "{name}: {} scans", scans.len());
         assert!(
             scans.iter().all(|s| s.rays.is_some()),
             "{name}: scans name their rays"
         );
+        // Scans with a return on every ray, in ray order, take the by-runs path (the rest bin
+        // ray by ray); both must be among the compared windows.
+        let every_ray = |s: &Scan| {
+            s.rays.as_ref().is_some_and(|r| {
+                r.ray_of_point.len() == r.directions_body.len()
+                    && r.ray_of_point.iter().zip(0u32..).all(|(&a, b)| a == b)
+            })
+        };
         let mut window = Window::new(RangeImageConfig::default()).unwrap();
-        let mut compared = 0;
+        let (mut compared, mut newest_every_ray, mut newest_some_rays) = (0, 0, 0);
         // Every 7th window of three consecutive scans, seen from the newest scan's pose (as
         // the policy sees it) and from a pose between scans (every scan then moves).
         for i in (2..scans.len()).step_by(7) {
             let newest_first: Vec<Arc<Scan>> = (0..3).map(|k| Arc::clone(&scans[i - k])).collect();
             window.fill(&newest_first);
+            if every_ray(&scans[i]) {
+                newest_every_ray += 1;
+            } else {
+                newest_some_rays += 1;
+            }
             let mid = planning::Pose::new(
                 (scans[i].pose.position_m + scans[i - 1].pose.position_m) / 2.0,
                 scans[i].pose.yaw_rad,
@@ -72,5 +98,11 @@ fn binning_by_ray_equals_binning_by_angle_on_recorded_scans() {
             }
         }
         assert!(compared >= 80, "{name}: {compared} images compared");
+        every_ray_windows += newest_every_ray;
+        some_ray_windows += newest_some_rays;
     }
+    assert!(
+        every_ray_windows >= 40 && some_ray_windows >= 10,
+        "windows whose newest scan returns every ray: {every_ray_windows}, some rays: {some_ray_windows}"
+    );
 }
