@@ -39,9 +39,11 @@ ROWS = [
     ("policy", "inference/onnxruntime", "inference, ONNX Runtime through ort (flight heads)", None),
     ("policy", "inference/tract_direct_heads_only", "inference, tract's own API, flight heads", None),
     ("policy", "inference/tract_direct", "inference, tract's own API, whole graph", None),
-    ("sensing", "sweep_1thread/mine", "VLP-16 scan, mine world, one thread", 5e-3),
-    ("sensing", "sweep_parallel/mine", "VLP-16 scan, mine world, two threads", None),
-    ("sensing", "sweep_1thread/t-junction", "VLP-16 scan, T world, one thread", 5e-3),
+    ("sensing", "sweep_1thread/mine", "VLP-16 scan, mine world, one thread (rasteriser)", 5e-3),
+    ("sensing", "sweep_parallel/mine", "VLP-16 scan, mine world, two threads (rasteriser)", None),
+    ("sensing", "sweep_1thread_bvh/mine", "VLP-16 scan, mine world, one thread, wide BVH (reference)", None),
+    ("sensing", "sweep_1thread/t-junction", "VLP-16 scan, T world, one thread (rasteriser)", 5e-3),
+    ("sensing", "sweep_1thread_bvh/t-junction", "VLP-16 scan, T world, one thread, wide BVH (reference)", None),
     ("sensing", "coverage_1thread/mine", "coverage of one scan, mine world, one thread", 2e-3),
     ("sensing", "coverage_parallel/mine", "coverage of one scan, mine world, two threads", None),
     ("sensing", "coverage_1thread/t-junction", "coverage of one scan, T world, one thread", 2e-3),
@@ -207,6 +209,11 @@ def main():
     if all(ratio):
         lines += ["", f"tract through `ort` / tract's own API, the same flight heads, same run: "
                       f"{ratio[0] / ratio[1]:.2f}x (target <= 1.1x)."]
+    for world in ("mine", "t-junction"):
+        pair = [got.get(f"sweep_1thread_bvh/{world}"), got.get(f"sweep_1thread/{world}")]
+        if all(pair):
+            lines += ["", f"VLP-16 scan, {world}, wide BVH / rasteriser, same run: {pair[0] / pair[1]:.1f}x "
+                          "(the same ranges, bit for bit)."]
     for note in args.note:
         lines += ["", note]
     if missing:
