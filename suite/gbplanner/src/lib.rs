@@ -161,7 +161,8 @@ impl GbPlanner {
         self.last_kind
     }
 
-    /// Adds one scan to the map (also what [`Planner::observe`] does).
+    /// Adds one scan to the map (also what [`Planner::observe`] does), on two threads where
+    /// there are (the same map either way: [`VoxelMap::integrate_parallel`]).
     pub fn integrate(&mut self, scan: &Scan) {
         let origin = scan.pose.position_m.as_vec3();
         let points: Vec<Vec3> = scan
@@ -169,7 +170,7 @@ impl GbPlanner {
             .iter()
             .map(|p| scan.pose.world_from_body(p.as_dvec3()).as_vec3())
             .collect();
-        self.map.integrate(origin, &points);
+        self.map.integrate_parallel(origin, &points);
         self.trail.record(origin);
         self.update_direction(scan.pose.position_m, scan.pose.yaw_rad);
     }

@@ -1,5 +1,6 @@
 //! Criterion benches of the map's hot paths: integrating one full synthetic VLP-16 scan (28,800
-//! rays from the centre of a 4 m radius, 60 m tube), a 34 x 34 x 6 m dense snapshot, box checks.
+//! rays from the centre of a 4 m radius, 60 m tube; one thread and two), a 34 x 34 x 6 m dense
+//! snapshot, box checks.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::hint::black_box;
@@ -67,6 +68,17 @@ fn benches(c: &mut Criterion) {
         );
     });
 
+    c.bench_function("integrate_scan/fresh_map_2threads", |b| {
+        b.iter_batched(
+            || VoxelMap::new(MapConfig::default()).unwrap(),
+            |mut map| {
+                map.integrate_parallel(origin, &scan);
+                map
+            },
+            BatchSize::LargeInput,
+        );
+    });
+
     let mut map = VoxelMap::new(MapConfig::default()).unwrap();
     map.integrate(origin, &scan);
     let (free, occupied) = map.counts();
@@ -76,6 +88,9 @@ fn benches(c: &mut Criterion) {
     );
     c.bench_function("integrate_scan/same_scan_again", |b| {
         b.iter(|| map.integrate(origin, black_box(&scan)));
+    });
+    c.bench_function("integrate_scan/same_scan_again_2threads", |b| {
+        b.iter(|| map.integrate_parallel(origin, black_box(&scan)));
     });
 
     let half_region = Vec3::new(17.0, 17.0, 3.0);

@@ -21,6 +21,8 @@ mod map;
 pub use config::{MapConfig, MapError};
 pub use dense::{DenseGrid, RayGrid};
 pub use hash::{FastHasher, FastHasherBuilder};
-pub use map::{BLOCK_VOXELS, FACE_NEIGHBOURS, RayBounds, RayCounts, VoxelMap, VoxelState};
+pub use map::{
+    BLOCK_VOXELS, FACE_NEIGHBOURS, PARALLEL_MIN_POINTS, RayBounds, RayCounts, VoxelMap, VoxelState,
+};
 /// The lattice walk, from the crate ground truth shares it with.
 pub use voxel::{Dda, dda};

@@ -89,6 +89,28 @@ pub(crate) fn voxel_of(p: Vec3, voxel_m: f32) -> IVec3 {
     voxel::floor_to_voxel(p / voxel_m)
 }
 
+/// Scans with fewer points than this are integrated on one thread by
+/// [`VoxelMap::integrate_parallel`] (below it, the second thread costs more than it saves).
+pub const PARALLEL_MIN_POINTS: usize = 4096;
+
+/// `dst = max(dst, src)` voxel by voxel; the (free, occupied) counts of `dst` before and after.
+fn merge_block(dst: &mut Block, src: &Block) -> ((u64, u64), (u64, u64)) {
+    let (mut free_was, mut occ_was, mut free_now, mut occ_now) = (0u32, 0u32, 0u32, 0u32);
+    for (d, &s) in dst.iter_mut().zip(src.iter()) {
+        let old = *d;
+        let new = old.max(s);
+        free_was += u32::from(old == FREE);
+        occ_was += u32::from(old >= OCC_MARGIN);
+        free_now += u32::from(new == FREE);
+        occ_now += u32::from(new >= OCC_MARGIN);
+        *d = new;
+    }
+    (
+        (u64::from(free_was), u64::from(occ_was)),
+        (u64::from(free_now), u64::from(occ_now)),
+    )
+}
+
 fn new_block() -> Box<Block> {
     Box::new([UNKNOWN; BLOCK_LEN])
 }
@@ -231,21 +253,36 @@ pub struct VoxelMap {
     blocks: HashMap<IVec3, u32, FastHasherBuilder>,
     /// The blocks, in the order they were created.
     arena: Vec<Box<Block>>,
+    /// The key of each arena block (arena order).
+    keys: Vec<IVec3>,
     free: u64,
     occupied: u64,
+    /// The map the second half of a scan goes into when integrated on two threads (empty
+    /// between integrations; see [`VoxelMap::integrate_parallel`]).
+    half: Option<Box<VoxelMap>>,
+    /// Blocks of a cleared map kept for reuse, all unknown.
+    spare: Vec<Box<Block>>,
 }
 
 impl VoxelMap {
     /// An empty map (every voxel unknown).
     pub fn new(cfg: MapConfig) -> Result<Self, MapError> {
         cfg.validate()?;
-        Ok(VoxelMap {
+        Ok(Self::empty(cfg))
+    }
+
+    /// An empty map of an already validated configuration.
+    fn empty(cfg: MapConfig) -> Self {
+        VoxelMap {
             cfg,
             blocks: HashMap::with_hasher(FastHasherBuilder),
             arena: Vec::new(),
+            keys: Vec::new(),
             free: 0,
             occupied: 0,
-        })
+            half: None,
+            spare: Vec::new(),
+        }
     }
 
     /// The map's parameters.
@@ -262,6 +299,19 @@ impl VoxelMap {
     pub fn clear(&mut self) {
         self.blocks.clear();
         self.arena.clear();
+        self.keys.clear();
+        self.free = 0;
+        self.occupied = 0;
+    }
+
+    /// [`Self::clear`], keeping the blocks (wiped) for reuse.
+    fn recycle(&mut self) {
+        for mut block in self.arena.drain(..) {
+            block.fill(UNKNOWN);
+            self.spare.push(block);
+        }
+        self.blocks.clear();
+        self.keys.clear();
         self.free = 0;
         self.occupied = 0;
     }
@@ -298,9 +348,10 @@ impl VoxelMap {
 
     /// The place of block `key` in the arena, created (all unknown) if new.
     fn block_index(&mut self, key: IVec3) -> u32 {
-        let arena = &mut self.arena;
+        let (arena, keys, spare) = (&mut self.arena, &mut self.keys, &mut self.spare);
         *self.blocks.entry(key).or_insert_with(|| {
-            arena.push(new_block());
+            arena.push(spare.pop().unwrap_or_else(new_block));
+            keys.push(key);
             (arena.len() - 1) as u32
         })
     }
@@ -364,6 +415,41 @@ impl VoxelMap {
             } else {
                 self.clear_ray(origin, origin + delta * (max_m / dist_m), false, &mut cache);
             }
+        }
+    }
+
+    /// [`Self::integrate`] on two threads (rayon): the second half of the points goes into a
+    /// second map, merged into this one after. The map is the same, voxel for voxel and count
+    /// for count: a voxel's final state is the highest of what its rays and hits made it
+    /// (unknown < free < occupied margin < hit, occupied being sticky), whatever their order.
+    /// Scans under [`PARALLEL_MIN_POINTS`] points are integrated on this thread.
+    pub fn integrate_parallel(&mut self, origin: Vec3, points_world: &[Vec3]) {
+        if points_world.len() < PARALLEL_MIN_POINTS || rayon::current_num_threads() < 2 {
+            self.integrate(origin, points_world);
+            return;
+        }
+        let mut half = self
+            .half
+            .take()
+            .unwrap_or_else(|| Box::new(Self::empty(self.cfg.clone())));
+        let (first, second) = points_world.split_at(points_world.len() / 2);
+        rayon::join(
+            || self.integrate(origin, first),
+            || half.integrate(origin, second),
+        );
+        self.merge(&half);
+        half.recycle();
+        self.half = Some(half);
+    }
+
+    /// Raises every voxel to at least its state in `other`, keeping the counts.
+    fn merge(&mut self, other: &VoxelMap) {
+        for (key, block) in other.keys.iter().zip(&other.arena) {
+            let at = self.block_index(*key);
+            let (was, now) = merge_block(&mut self.arena[at as usize], block);
+            // Counts of (free, occupied) voxels in the block before and after.
+            self.free = self.free + now.0 - was.0;
+            self.occupied = self.occupied + now.1 - was.1;
         }
     }
 
@@ -645,6 +731,54 @@ mod tests {
             }
         }
         c
+    }
+
+    /// Integrating on two threads gives the same map as on one: every block, voxel for
+    /// voxel, and the counts, over scans from several origins (later scans re-hit earlier
+    /// surfaces, so the hit and margin rules meet voxels the other half already set).
+    #[test]
+    fn two_threads_integrate_the_same_map() {
+        let mut bits = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            bits ^= bits << 13;
+            bits ^= bits >> 7;
+            bits ^= bits << 17;
+            (bits >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for margin in [0, 1] {
+            let (mut one, mut two) = (map(margin), map(margin));
+            for k in 0..4 {
+                let origin = Vec3::new(k as f32 * 1.7, -0.3 * k as f32, 1.1);
+                // Returns on a rough 9 m x 6 m x 4 m room, some beyond the 50 m ray limit.
+                let points: Vec<Vec3> = (0..PARALLEL_MIN_POINTS + 1001)
+                    .map(|i| {
+                        let d = Vec3::new(next() - 0.5, next() - 0.5, next() - 0.5)
+                            .normalize_or(Vec3::X);
+                        let wall = (Vec3::new(4.5, 3.0, 2.0) / d.abs().max(Vec3::splat(1e-3)))
+                            .min_element();
+                        let r = if i % 97 == 0 {
+                            60.0
+                        } else {
+                            wall * (0.9 + 0.1 * next())
+                        };
+                        origin + d * r
+                    })
+                    .collect();
+                one.integrate(origin, &points);
+                two.integrate_parallel(origin, &points);
+                assert_eq!(one.counts(), two.counts(), "scan {k}, margin {margin}");
+                assert_eq!(recount(&two), two.counts());
+                assert_eq!(one.blocks.len(), two.blocks.len());
+                for (key, &at) in &one.blocks {
+                    let other = two.block(*key).expect("the same blocks");
+                    assert!(
+                        one.arena[at as usize][..] == other[..],
+                        "block {key} after scan {k}"
+                    );
+                }
+            }
+            assert_eq!(one.frontier_voxels(), two.frontier_voxels());
+        }
     }
 
     #[test]
