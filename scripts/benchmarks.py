@@ -213,7 +213,7 @@ def main():
         pair = [got.get(f"sweep_1thread_bvh/{world}"), got.get(f"sweep_1thread/{world}")]
         if all(pair):
             lines += ["", f"VLP-16 scan, {world}, wide BVH / rasteriser, same run: {pair[0] / pair[1]:.1f}x "
-                          "(the same ranges, bit for bit)."]
+                          "(the same hits, within 1e-4 m; bit for bit on the shipped worlds)."]
     for note in args.note:
         lines += ["", note]
     if missing:

@@ -25,7 +25,7 @@ pub trait RayCaster: Sync {
     /// [`Lidar::directions_body`] order (`None`: no surface within the maximum range), cast
     /// over rayon's threads when `parallel`. The default casts ray by ray
     /// ([`Lidar::cast_each`]); a caster that exploits the rays' shared origin overrides it
-    /// with the same ranges.
+    /// with the same hits and misses, each within 1e-4 m of the ray-by-ray range.
     fn cast_sweep(&self, lidar: &Lidar, pose: &Pose, parallel: bool) -> Ranges {
         lidar.cast_each(self, pose, parallel)
     }
@@ -209,7 +209,7 @@ impl World {
 }
 
 /// Single rays go through the wide BVH ([`crate::bvh`]), sweeps through the rasteriser
-/// ([`crate::raster`]); both give the same ranges (tests).
+/// ([`crate::raster`]); they agree within 1e-4 m, in practice bit for bit (tests).
 impl RayCaster for World {
     fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<f32> {
         self.rays.cast(origin, dir, max_m)

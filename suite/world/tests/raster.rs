@@ -1,5 +1,6 @@
 //! The per-sweep rasteriser against the wide BVH on every shipped world: full VLP-16 sweeps
-//! from the start pose and from random poses inside the tunnels give the same ranges.
+//! from the start pose and from random poses inside the tunnels give the BVH's hits and
+//! misses, every hit within 1e-4 m (and, on these worlds, the same bits).
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::path::Path;
@@ -48,17 +49,24 @@ fn sweeps_equal_the_bvh_on_every_shipped_world() {
                 poses.push(Pose::new(p, rng.random_range(-3.2..3.2)));
             }
         }
-        let (mut rays, mut hits) = (0usize, 0usize);
+        let (mut rays, mut hits, mut inexact) = (0usize, 0usize, 0usize);
         for (k, pose) in poses.iter().enumerate() {
             let reference = lidar.cast_each(world.bvh(), pose, false);
             let raster = world.cast_sweep(&lidar, pose, k % 2 == 1);
             for (i, (r, b)) in raster.iter().zip(&reference).enumerate() {
-                // The rasteriser runs the BVH's own hit test on the same rays: equal bits.
+                // The BVH's hits and misses, each hit within 1e-4 m (the same triangle test
+                // on the same rays: nearly always the same bits).
+                let close = match (r, b) {
+                    (Some(r), Some(b)) => (r - b).abs() <= 1e-4,
+                    (None, None) => true,
+                    _ => false,
+                };
                 assert!(
-                    r == b,
+                    close,
                     "{}: ray {i} from {pose:?}: raster {r:?}, BVH {b:?}",
                     file.display()
                 );
+                inexact += usize::from(r != b);
             }
             rays += raster.len();
             hits += raster.iter().flatten().count();
@@ -67,6 +75,10 @@ fn sweeps_equal_the_bvh_on_every_shipped_world() {
             hits > rays / 2,
             "{}: {hits} of {rays} rays hit",
             file.display()
+        );
+        eprintln!(
+            "{}: {rays} rays, {hits} hits, {inexact} not bit-identical to the BVH",
+            file.file_name().unwrap().to_string_lossy()
         );
     }
 }
