@@ -1,5 +1,6 @@
 //! The ground truth of tunnelbench and how it is sensed: the world mesh ([`World`], parry3d
-//! inside tests and robot-box collision, BVH ray casting), the [`Lidar`], and [`Coverage`].
+//! inside tests and robot-box collision, BVH ray casting, sweeps by [`RasterCaster`]), the
+//! [`Lidar`], and [`Coverage`].
 //!
 //! Only the harness sees this crate; planners get [`planning::Scan`]s and nothing else.
 
