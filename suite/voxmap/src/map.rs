@@ -422,7 +422,11 @@ impl VoxelMap {
     /// second map, merged into this one after. The map is the same, voxel for voxel and count
     /// for count: a voxel's final state is the highest of what its rays and hits made it
     /// (unknown < free < occupied margin < hit, occupied being sticky), whatever their order.
-    /// Scans under [`PARALLEL_MIN_POINTS`] points are integrated on this thread.
+    /// This rests on the map's invariant that a hit voxel's neighbourhood is occupied (a hit
+    /// dilates once, so the second map, which dilates afresh, adds nothing there); it holds
+    /// for maps built by integration, and [`Self::set_state_at`], which may lower any voxel,
+    /// can break it. Scans under [`PARALLEL_MIN_POINTS`] points are integrated on this
+    /// thread, as is everything when rayon has a single thread.
     pub fn integrate_parallel(&mut self, origin: Vec3, points_world: &[Vec3]) {
         if points_world.len() < PARALLEL_MIN_POINTS || rayon::current_num_threads() < 2 {
             self.integrate(origin, points_world);
@@ -745,6 +749,11 @@ mod tests {
             bits ^= bits << 17;
             (bits >> 40) as f32 / (1u64 << 24) as f32
         };
+        // Two threads whatever the environment (`RAYON_NUM_THREADS=1` would test nothing).
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
         for margin in [0, 1] {
             let (mut one, mut two) = (map(margin), map(margin));
             for k in 0..4 {
@@ -765,7 +774,11 @@ mod tests {
                     })
                     .collect();
                 one.integrate(origin, &points);
-                two.integrate_parallel(origin, &points);
+                pool.install(|| two.integrate_parallel(origin, &points));
+                assert!(
+                    two.half.is_some(),
+                    "the second half went to the other thread"
+                );
                 assert_eq!(one.counts(), two.counts(), "scan {k}, margin {margin}");
                 assert_eq!(recount(&two), two.counts());
                 assert_eq!(one.blocks.len(), two.blocks.len());

@@ -1,6 +1,7 @@
 //! The per-sweep rasteriser against the wide BVH on every shipped world: full VLP-16 sweeps
 //! from the start pose and from random poses inside the tunnels give the BVH's hits and
-//! misses, every hit within 1e-4 m (and, on these worlds, the same bits).
+//! misses, every hit within 1e-4 m (it also counts the rays that are not bit-identical: 0 on
+//! the worlds shipped today).
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::path::Path;
