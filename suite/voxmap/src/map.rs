@@ -253,8 +253,6 @@ pub struct VoxelMap {
     blocks: HashMap<IVec3, u32, FastHasherBuilder>,
     /// The blocks, in the order they were created.
     arena: Vec<Box<Block>>,
-    /// The key of each arena block (arena order).
-    keys: Vec<IVec3>,
     free: u64,
     occupied: u64,
     /// The map the second half of a scan goes into when integrated on two threads (empty
@@ -277,7 +275,6 @@ impl VoxelMap {
             cfg,
             blocks: HashMap::with_hasher(FastHasherBuilder),
             arena: Vec::new(),
-            keys: Vec::new(),
             free: 0,
             occupied: 0,
             half: None,
@@ -299,21 +296,17 @@ impl VoxelMap {
     pub fn clear(&mut self) {
         self.blocks.clear();
         self.arena.clear();
-        self.keys.clear();
         self.free = 0;
         self.occupied = 0;
     }
 
     /// [`Self::clear`], keeping the blocks (wiped) for reuse.
     fn recycle(&mut self) {
-        for mut block in self.arena.drain(..) {
+        for mut block in std::mem::take(&mut self.arena) {
             block.fill(UNKNOWN);
             self.spare.push(block);
         }
-        self.blocks.clear();
-        self.keys.clear();
-        self.free = 0;
-        self.occupied = 0;
+        self.clear();
     }
 
     /// The voxel containing world point `p` [m]: `floor(p / voxel_m)`.
@@ -348,10 +341,9 @@ impl VoxelMap {
 
     /// The place of block `key` in the arena, created (all unknown) if new.
     fn block_index(&mut self, key: IVec3) -> u32 {
-        let (arena, keys, spare) = (&mut self.arena, &mut self.keys, &mut self.spare);
+        let (arena, spare) = (&mut self.arena, &mut self.spare);
         *self.blocks.entry(key).or_insert_with(|| {
             arena.push(spare.pop().unwrap_or_else(new_block));
-            keys.push(key);
             (arena.len() - 1) as u32
         })
     }
@@ -448,9 +440,10 @@ impl VoxelMap {
 
     /// Raises every voxel to at least its state in `other`, keeping the counts.
     fn merge(&mut self, other: &VoxelMap) {
-        for (key, block) in other.keys.iter().zip(&other.arena) {
+        // In the other map's hash order: nothing reads the arena's order.
+        for (key, &from) in &other.blocks {
             let at = self.block_index(*key);
-            let (was, now) = merge_block(&mut self.arena[at as usize], block);
+            let (was, now) = merge_block(&mut self.arena[at as usize], &other.arena[from as usize]);
             // Counts of (free, occupied) voxels in the block before and after.
             self.free = self.free + now.0 - was.0;
             self.occupied = self.occupied + now.1 - was.1;

@@ -167,8 +167,8 @@ impl Lidar {
         parallel: bool,
     ) -> Ranges {
         let mut ranges = caster.cast_sweep(self, pose, parallel);
-        let max = self.config.max_range_m as f32;
         if self.config.range_noise_std_m > 0.0 {
+            let max = self.config.max_range_m as f32;
             let mut rng = ChaCha8Rng::seed_from_u64(noise_seed);
             let std = self.config.range_noise_std_m as f32;
             for r in ranges.iter_mut().flatten() {

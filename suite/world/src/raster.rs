@@ -46,6 +46,21 @@ const MAX_MARGIN_RAD: f32 = 0.3;
 /// Horizontal distance [m] below which a vertex's azimuth is not trusted (full circle).
 const MIN_RHO_M: f32 = 0.05;
 
+/// How far a rasterised range may lie from the ray-by-ray BVH's [m] (the law).
+pub const BVH_TOLERANCE_M: f32 = 1e-4;
+
+/// The rasteriser's law for one ray: the BVH's hit or miss, a hit within [`BVH_TOLERANCE_M`].
+/// (Nearly always equal bit for bit; where a ray meets two triangles at a shared edge, the
+/// BVH's box test can reject the nearer one by a rounding, and the rasteriser, which tests
+/// both, returns a hit under a micrometre nearer.)
+pub fn agrees_with_bvh(raster: Option<f32>, bvh: Option<f32>) -> bool {
+    match (raster, bvh) {
+        (Some(r), Some(b)) => (r - b).abs() <= BVH_TOLERANCE_M,
+        (None, None) => true,
+        _ => false,
+    }
+}
+
 /// A chunk of the mesh: the bounding box of its triangles and their index range.
 #[derive(Debug, Clone)]
 struct Chunk {
@@ -169,25 +184,23 @@ impl RasterCaster {
                 }
             }
         };
+        let order = self.chunks_in_range(&grid);
         if parallel && steps >= 2 {
             let half = steps / 2;
             let (a, b) = rayon::join(
-                || self.cast_window(&grid, 0, half),
-                || self.cast_window(&grid, half, steps),
+                || self.cast_window(&grid, &order, 0, half),
+                || self.cast_window(&grid, &order, half, steps),
             );
             write(0, &a);
             write(half, &b);
         } else {
-            write(0, &self.cast_window(&grid, 0, steps));
+            write(0, &self.cast_window(&grid, &order, 0, steps));
         }
         ranges
     }
 
-    /// The nearest hit (or infinity) of every ray in columns `w0..w1`, row-major over the
-    /// window (`row * (w1 - w0) + col - w0`).
-    fn cast_window(&self, grid: &Grid, w0: usize, w1: usize) -> Vec<f32> {
-        let width = w1 - w0;
-        let mut best = vec![f32::INFINITY; grid.channels * width];
+    /// The chunks within range, nearest first: `(distance [m], chunk)`.
+    fn chunks_in_range(&self, grid: &Grid) -> Vec<(f32, u32)> {
         let o = grid.origin;
         let mut order: Vec<(f32, u32)> = self
             .chunks
@@ -201,7 +214,16 @@ impl RasterCaster {
             })
             .collect();
         order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        for &(d, k) in &order {
+        order
+    }
+
+    /// The nearest hit (or infinity) of every ray in columns `w0..w1`, row-major over the
+    /// window (`row * (w1 - w0) + col - w0`), visiting the chunks of `order`.
+    fn cast_window(&self, grid: &Grid, order: &[(f32, u32)], w0: usize, w1: usize) -> Vec<f32> {
+        let width = w1 - w0;
+        let mut best = vec![f32::INFINITY; grid.channels * width];
+        let o = grid.origin;
+        for &(d, k) in order {
             let chunk = &self.chunks[k as usize];
             let Some(fp) = grid.box_footprint(chunk.lo - o, chunk.hi - o, d) else {
                 continue;
@@ -577,10 +599,7 @@ mod tests {
         m
     }
 
-    /// The rasteriser's law: the BVH's hits and misses, every hit within 1e-4 m. (They are
-    /// nearly always equal bit for bit; where a ray meets two triangles at a shared edge, the
-    /// BVH's box test can reject the nearer one by a rounding, and the rasteriser, which tests
-    /// both, returns a hit under a micrometre nearer.)
+    /// [`agrees_with_bvh`] on every ray of a sweep, sequential and parallel (equal).
     pub(crate) fn assert_same(
         world: &World,
         lidar: &Lidar,
@@ -594,13 +613,8 @@ mod tests {
             "parallel differs"
         );
         for (i, (r, b)) in sequential.iter().zip(&reference).enumerate() {
-            let close = match (r, b) {
-                (Some(r), Some(b)) => (r - b).abs() <= 1e-4,
-                (None, None) => true,
-                _ => false,
-            };
             prop_assert!(
-                close,
+                agrees_with_bvh(*r, *b),
                 "ray {} from {:?}: raster {:?}, BVH {:?}",
                 i,
                 pose,

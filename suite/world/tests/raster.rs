@@ -57,11 +57,7 @@ fn sweeps_equal_the_bvh_on_every_shipped_world() {
             for (i, (r, b)) in raster.iter().zip(&reference).enumerate() {
                 // The BVH's hits and misses, each hit within 1e-4 m (the same triangle test
                 // on the same rays: nearly always the same bits).
-                let close = match (r, b) {
-                    (Some(r), Some(b)) => (r - b).abs() <= 1e-4,
-                    (None, None) => true,
-                    _ => false,
-                };
+                let close = world::raster::agrees_with_bvh(*r, *b);
                 assert!(
                     close,
                     "{}: ray {i} from {pose:?}: raster {r:?}, BVH {b:?}",
