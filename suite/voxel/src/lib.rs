@@ -127,6 +127,41 @@ impl Dda {
     pub fn len_left(&self) -> u64 {
         self.left + u64::from(self.first_pending)
     }
+
+    /// The voxel the walk is in (its first voxel before any step).
+    pub fn voxel(&self) -> IVec3 {
+        IVec3::from_array(self.v)
+    }
+
+    /// The direction of the walk's steps along each axis (-1, 0 or +1).
+    pub fn step_signs(&self) -> IVec3 {
+        IVec3::from_array(self.step)
+    }
+
+    /// The walk as moves: steps to the next voxel and returns the axis it moved along (0 = x,
+    /// 1 = y, 2 = z; the sign is [`Dda::step_signs`]'s), or `None` at the end. The voxels are
+    /// those of the iterator, in its order: [`Dda::voxel`] before the first call, then one
+    /// per move (a caller can track a linear index by a stride per axis instead of the voxel).
+    #[inline]
+    pub fn step(&mut self) -> Option<usize> {
+        self.first_pending = false;
+        if self.left == 0 {
+            return None;
+        }
+        let [tx, ty, tz] = self.t_max;
+        let axis = if tx <= ty && tx <= tz {
+            self.step_axis::<0>();
+            0
+        } else if ty <= tz {
+            self.step_axis::<1>();
+            1
+        } else {
+            self.step_axis::<2>();
+            2
+        };
+        self.left -= 1;
+        Some(axis)
+    }
 }
 
 impl Iterator for Dda {
@@ -333,6 +368,16 @@ mod tests {
             for &v in &got {
                 prop_assert!(segment_touches(a, b, v, s, eps), "{:?} is off the segment", v);
             }
+            // The walk as moves replays the iterator, voxel for voxel.
+            let mut moves = Dda::new(a, b, s);
+            let signs = moves.step_signs();
+            let mut replayed = vec![moves.voxel()];
+            while let Some(k) = moves.step() {
+                let mut v = *replayed.last().unwrap_or(&IVec3::ZERO);
+                v[k] += signs[k];
+                replayed.push(v);
+            }
+            prop_assert_eq!(&replayed, &got);
             // Dense samples: each lies in a visited voxel, or (a corner or edge the walk went
             // round the other way) within rounding of one.
             let n = 4000;

@@ -49,13 +49,21 @@ impl BitGrid {
         }
     }
 
+    /// Are bit `i` and, where `wanted` is 3, bit `i + 1` set (`i` even)? One load.
+    #[inline(always)]
+    fn all(&self, i: usize, wanted: u64) -> bool {
+        (self.words[i / 64].load(Ordering::Relaxed) >> (i % 64)) & wanted == wanted
+    }
+
+    /// Set bits at even indices.
     #[cfg(test)]
-    fn count(&self) -> u64 {
+    fn count_even(&self) -> u64 {
         self.words
             .iter()
-            .map(|w| u64::from(w.load(Ordering::Relaxed).count_ones()))
+            .map(|w| u64::from((w.load(Ordering::Relaxed) & 0x5555_5555_5555_5555).count_ones()))
             .sum()
     }
+
 }
 
 /// Explored voxels of a world, with its interior for `coverage_fraction`.
@@ -67,13 +75,13 @@ pub struct Coverage {
     origin_voxel: IVec3,
     voxel_m: f32,
     dims: UVec3,
-    observed: BitGrid,
+    /// Two bits per voxel: bit `2 i` observed, bit `2 i + 1` observed within the near range
+    /// (one load tells a walk that a voxel has both: the common case of a revisited voxel).
+    seen: BitGrid,
     interior: BitGrid,
     observed_count: u64,
     observed_interior_count: u64,
     interior_count: u64,
-    /// Voxels observed by a ray within `near_range_m` of its origin (voxel centre).
-    near: BitGrid,
     near_count: u64,
     /// Squared near range [m²] (infinite: every observed voxel is near).
     near_m2: f32,
@@ -94,12 +102,11 @@ impl Coverage {
             origin_voxel,
             voxel_m,
             dims,
-            observed: BitGrid::new(len),
+            seen: BitGrid::new(2 * len),
             interior: BitGrid::new(len),
             observed_count: 0,
             observed_interior_count: 0,
             interior_count: 0,
-            near: BitGrid::new(len),
             near_count: 0,
             near_m2: f32::INFINITY,
         };
@@ -171,7 +178,7 @@ impl Coverage {
 
     /// Forgets every observation (the interior stays).
     pub fn clear_observed(&mut self) {
-        for w in self.observed.words.iter_mut().chain(&mut self.near.words) {
+        for w in &mut self.seen.words {
             *w.get_mut() = 0;
         }
         self.observed_count = 0;
@@ -211,7 +218,7 @@ impl Coverage {
     /// Is the voxel containing `p` observed?
     pub fn is_observed(&self, p: Vec3) -> bool {
         let v = self.voxel_of(p);
-        self.in_grid(v) && self.observed.get(self.index(v.as_uvec3()))
+        self.in_grid(v) && self.seen.get(2 * self.index(v.as_uvec3()))
     }
 
     /// Is the voxel containing `p` interior?
@@ -281,16 +288,85 @@ impl Coverage {
     /// expert map's walk); returns newly observed, of them interior, and newly observed
     /// within the near range.
     fn walk<const SHARED: bool>(&self, a: Vec3, b: Vec3) -> [u64; 3] {
-        let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
         // Every voxel the walk visits holds a point of the segment, so its centre lies within
         // half a voxel diagonal of it: a ray that short is near all along, with no test.
         let half_diagonal = 0.5 * 3f32.sqrt() * self.voxel_m;
         let all_near =
             self.near_m2.is_finite() && (a.distance(b) + half_diagonal).powi(2) <= self.near_m2;
+        let walk = Dda::new(a, b, self.voxel_m);
+        // The walk moves monotonically along each axis, so it stays in the box of its first
+        // and last voxels: with both in the grid, every voxel is (no test per voxel).
+        let inside = self.in_grid(walk.voxel() - self.origin_voxel)
+            && self.in_grid(walk.end() - self.origin_voxel);
+        if inside && (all_near || !self.near_m2.is_finite()) {
+            self.walk_inside::<SHARED>(walk, all_near)
+        } else {
+            self.walk_clipped::<SHARED>(walk, a, inside, all_near)
+        }
+    }
+
+    /// [`Self::walk`] of a ray inside the grid, near all along or with no near range (the
+    /// common case), by linear index: one add per move. The walk runs ahead of the bit tests
+    /// by a batch of voxels: its branches mispredict often, and apart from them the loads of
+    /// a batch overlap.
+    #[inline(always)]
+    fn walk_inside<const SHARED: bool>(&self, mut walk: Dda, all_near: bool) -> [u64; 3] {
+        let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
+        let signs = walk.step_signs().as_i64vec3();
+        let (dx, dy) = (i64::from(self.dims.x), i64::from(self.dims.y));
+        let stride = [signs.x, signs.y * dx, signs.z * dx * dy];
+        let mut i = self.index((walk.voxel() - self.origin_voxel).as_uvec3()) as i64;
+        // The bits a revisited voxel has: observed, and near when near is counted apart.
+        let wanted = if all_near { 3 } else { 1 };
+        let mut batch = [0usize; 64];
+        let mut done = false;
+        while !done {
+            let mut n = 0;
+            while n < batch.len() {
+                batch[n] = i as usize;
+                n += 1;
+                match walk.step() {
+                    Some(k) => i += stride[k],
+                    None => {
+                        done = true;
+                        break;
+                    }
+                }
+            }
+            for &at in &batch[..n] {
+                if self.seen.all(2 * at, wanted) {
+                    continue;
+                }
+                if self.seen.set::<SHARED>(2 * at) {
+                    new += 1;
+                    new_interior += u64::from(self.interior.get(at));
+                }
+                if all_near {
+                    new_near += u64::from(self.seen.set::<SHARED>(2 * at + 1));
+                }
+            }
+        }
+        if !all_near {
+            // Without a near range every observed voxel is near: count it once.
+            new_near = new;
+        }
+        [new, new_interior, new_near]
+    }
+
+    /// [`Self::walk`] of any ray: voxels outside the grid are skipped, and the near range is
+    /// tested per voxel unless `all_near`.
+    fn walk_clipped<const SHARED: bool>(
+        &self,
+        walk: Dda,
+        a: Vec3,
+        inside: bool,
+        all_near: bool,
+    ) -> [u64; 3] {
+        let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
         let mut entered = false;
-        for v in Dda::new(a, b, self.voxel_m) {
+        for v in walk {
             let g = v - self.origin_voxel;
-            if !self.in_grid(g) {
+            if !inside && !self.in_grid(g) {
                 // The grid is a box: a walk that has left it never comes back.
                 if entered {
                     break;
@@ -299,16 +375,16 @@ impl Coverage {
             }
             entered = true;
             let i = self.index(g.as_uvec3());
-            if self.observed.set::<SHARED>(i) {
+            if self.seen.set::<SHARED>(2 * i) {
                 new += 1;
                 new_interior += u64::from(self.interior.get(i));
             }
             if all_near {
-                new_near += u64::from(self.near.set::<SHARED>(i));
+                new_near += u64::from(self.seen.set::<SHARED>(2 * i + 1));
             } else if self.near_m2.is_finite() {
                 let centre = (v.as_vec3() + 0.5) * self.voxel_m;
                 if centre.distance_squared(a) <= self.near_m2 {
-                    new_near += u64::from(self.near.set::<SHARED>(i));
+                    new_near += u64::from(self.seen.set::<SHARED>(2 * i + 1));
                 }
             } else {
                 // Without a near range every observed voxel is near: count it once.
@@ -428,7 +504,7 @@ mod tests {
             let reference = dense(&cov, a, b);
             let marked: std::collections::BTreeSet<usize> =
                 (0..cov.dims.x as usize * cov.dims.y as usize * cov.dims.z as usize)
-                    .filter(|&i| cov.observed.get(i))
+                    .filter(|&i| cov.seen.get(2 * i))
                     .collect();
             // Dense sampling can miss a voxel the segment only clips at a corner; DDA never
             // marks a voxel the segment does not touch.
@@ -458,7 +534,7 @@ mod tests {
                         let g = UVec3::new(x, y, z);
                         let known = map.state_at(g.as_ivec3() + cov.origin_voxel)
                             != voxmap::VoxelState::Unknown;
-                        prop_assert_eq!(cov.observed.get(cov.index(g)), known, "voxel {}", g);
+                        prop_assert_eq!(cov.seen.get(2 * cov.index(g)), known, "voxel {}", g);
                     }
                 }
             }
@@ -473,7 +549,7 @@ mod tests {
                 let v = cov.explored_volume_m3();
                 prop_assert!(v >= last);
                 prop_assert!(cov.coverage_fraction() <= 1.0);
-                prop_assert_eq!(cov.observed.count(), cov.observed_count, "running count drifted");
+                prop_assert_eq!(cov.seen.count_even(), cov.observed_count, "running count drifted");
                 last = v;
             }
         }
