@@ -451,22 +451,39 @@ impl VoxelMap {
     }
 
     /// Frees the unknown voxels of `a → b`, the last one excluded if `exclude_last`.
+    ///
+    /// The walk goes by moves ([`Dda::step`]): within a block the voxel's index moves by the
+    /// axis's stride, and only the moved axis's local coordinate is tested for the block's
+    /// edge.
     fn clear_ray(&mut self, a: Vec3, b: Vec3, exclude_last: bool, cache: &mut BlockCache) {
         let mut walk = Dda::new(a, b, self.cfg.voxel_m);
         let mut todo = walk.len_left().saturating_sub(u64::from(exclude_last));
-        let mut next = walk.next();
-        while todo > 0 {
-            let Some(mut v) = next else {
-                return;
-            };
-            let key = v >> BLOCK_SHIFT;
-            let at = cache.index(self, key);
+        if todo == 0 {
+            return;
+        }
+        let signs = walk.step_signs();
+        // Per axis: the index stride, and the local coordinate a move leaves the block from.
+        let stride = [
+            signs.x as isize,
+            signs.y as isize * BLOCK_VOXELS as isize,
+            signs.z as isize * (BLOCK_VOXELS * BLOCK_VOXELS) as isize,
+        ];
+        let edge = IVec3::select(
+            signs.cmpgt(IVec3::ZERO),
+            IVec3::splat(BLOCK_MASK),
+            IVec3::ZERO,
+        );
+        loop {
+            let v = walk.voxel();
+            let at = cache.index(self, v >> BLOCK_SHIFT);
             let free = &mut self.free;
             let block = &mut self.arena[at as usize];
+            let mut local = v & BLOCK_MASK;
+            let mut i = local_index(local) as isize;
             // Stay on this block while the ray is in it.
             loop {
                 // Branch-free Unknown (0) → Free (1); other states unchanged.
-                let cell = &mut block[local_index(v & BLOCK_MASK)];
+                let cell = &mut block[i as usize];
                 let unknown = u8::from(*cell == UNKNOWN);
                 *cell |= unknown;
                 *free += u64::from(unknown);
@@ -474,11 +491,14 @@ impl VoxelMap {
                 if todo == 0 {
                     return;
                 }
-                next = walk.next();
-                match next {
-                    Some(n) if n >> BLOCK_SHIFT == key => v = n,
-                    _ => break,
+                let Some(k) = walk.step() else {
+                    return;
+                };
+                if local[k] == edge[k] {
+                    break;
                 }
+                local[k] += signs[k];
+                i += stride[k];
             }
         }
     }
