@@ -1,5 +1,6 @@
 //! Criterion benches of the sensing hot path: one full VLP-16 sweep (28,800 rays; the world's
-//! rasteriser, the wide BVH alone, parry3d) and its coverage integration, in the T and the mine.
+//! rasteriser, the wide BVH alone, parry3d) and its coverage integration (a fresh grid, and one
+//! that has seen the place, as in an episode), in the T and the mine.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::path::PathBuf;
@@ -51,6 +52,15 @@ fn sensing(c: &mut Criterion) {
         let ranges = lidar.sweep(&world, &pose, 0, false);
         let origin = pose.position_m.as_vec3();
         let ends = lidar.ray_ends(&ranges, &pose);
+        // As in an episode: the 50 m near range counted apart, and a place already seen (every
+        // voxel of the sweep observed before: the walk and the bit tests are the whole cost).
+        let mut seen = Coverage::new(&world, 0.2).with_near_range(50.0);
+        seen.integrate(origin, &ends, false);
+        for (mode, parallel) in [("1thread", false), ("parallel", true)] {
+            c.bench_function(&format!("coverage_seen_{mode}/{label}"), |b| {
+                b.iter(|| seen.integrate(origin, &ends, parallel));
+            });
+        }
         let mut cov = Coverage::new(&world, 0.2);
         for (mode, parallel) in [("1thread", false), ("parallel", true)] {
             // A fresh grid each time: every voxel of the sweep is new (the costly case).

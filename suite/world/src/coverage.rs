@@ -63,7 +63,6 @@ impl BitGrid {
             .map(|w| u64::from((w.load(Ordering::Relaxed) & 0x5555_5555_5555_5555).count_ones()))
             .sum()
     }
-
 }
 
 /// Explored voxels of a world, with its interior for `coverage_fraction`.
