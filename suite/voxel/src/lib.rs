@@ -128,7 +128,8 @@ impl Dda {
         self.left + u64::from(self.first_pending)
     }
 
-    /// The voxel the walk is in (its first voxel before any step).
+    /// The voxel the walk is in (its first voxel before any step). An empty walk (a segment
+    /// with a non-finite end, `len_left() == 0`) has no voxel: this is then none of its voxels.
     pub fn voxel(&self) -> IVec3 {
         IVec3::from_array(self.v)
     }

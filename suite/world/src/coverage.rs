@@ -6,7 +6,7 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use glam::{IVec3, UVec3, Vec3};
+use glam::{I64Vec3, IVec3, UVec3, Vec3};
 use rayon::prelude::*;
 use voxel::Dda;
 
@@ -159,13 +159,26 @@ impl Coverage {
         (v.z as usize * self.dims.y as usize + v.y as usize) * self.dims.x as usize + v.x as usize
     }
 
-    /// Grid index of the voxel containing `p` (may lie outside the grid).
-    fn voxel_of(&self, p: Vec3) -> IVec3 {
-        voxel::floor_to_voxel(p / self.voxel_m) - self.origin_voxel
+    /// Grid voxel of the lattice voxel `v` ([`voxel::Dda`]'s), or `None` outside the grid.
+    /// In 64 bits: a far point's lattice index saturates at the ends of `i32`, and its offset
+    /// from the grid's corner need not fit in 32.
+    fn grid_voxel(&self, v: IVec3) -> Option<UVec3> {
+        let g = v.as_i64vec3() - self.origin_voxel.as_i64vec3();
+        let inside = g.cmpge(I64Vec3::ZERO).all() && g.cmplt(self.dims.as_i64vec3()).all();
+        inside.then(|| g.as_uvec3())
     }
 
-    fn in_grid(&self, v: IVec3) -> bool {
-        v.cmpge(IVec3::ZERO).all() && v.as_uvec3().cmplt(self.dims).all()
+    /// Is the lattice voxel `v` beyond one of the grid's faces on an axis the walk's `signs`
+    /// move away from it (or not at all) along?
+    fn moving_away(&self, v: IVec3, signs: IVec3) -> bool {
+        let g = v.as_i64vec3() - self.origin_voxel.as_i64vec3();
+        let dims = self.dims.as_i64vec3();
+        (0..3).any(|k| (g[k] < 0 && signs[k] <= 0) || (g[k] >= dims[k] && signs[k] >= 0))
+    }
+
+    /// Grid voxel containing `p`, or `None` outside the grid.
+    fn voxel_of(&self, p: Vec3) -> Option<UVec3> {
+        self.grid_voxel(voxel::floor_to_voxel(p / self.voxel_m))
     }
 
     /// Also counts, apart, the voxels a ray observes within `range_m` of its origin (their
@@ -216,14 +229,14 @@ impl Coverage {
 
     /// Is the voxel containing `p` observed?
     pub fn is_observed(&self, p: Vec3) -> bool {
-        let v = self.voxel_of(p);
-        self.in_grid(v) && self.seen.get(2 * self.index(v.as_uvec3()))
+        self.voxel_of(p)
+            .is_some_and(|v| self.seen.get(2 * self.index(v)))
     }
 
     /// Is the voxel containing `p` interior?
     pub fn is_interior(&self, p: Vec3) -> bool {
-        let v = self.voxel_of(p);
-        self.in_grid(v) && self.interior.get(self.index(v.as_uvec3()))
+        self.voxel_of(p)
+            .is_some_and(|v| self.interior.get(self.index(v)))
     }
 
     /// The interior projected along `axis` (0 = x, 1 = y, 2 = z) onto the other two axes, in
@@ -293,14 +306,19 @@ impl Coverage {
         let all_near =
             self.near_m2.is_finite() && (a.distance(b) + half_diagonal).powi(2) <= self.near_m2;
         let walk = Dda::new(a, b, self.voxel_m);
+        if walk.len_left() == 0 {
+            // A segment with a non-finite end: no voxels (and `walk.voxel()` is none of them).
+            return [0; 3];
+        }
         // The walk moves monotonically along each axis, so it stays in the box of its first
         // and last voxels: with both in the grid, every voxel is (no test per voxel).
-        let inside = self.in_grid(walk.voxel() - self.origin_voxel)
-            && self.in_grid(walk.end() - self.origin_voxel);
-        if inside && (all_near || !self.near_m2.is_finite()) {
-            self.walk_inside::<SHARED>(walk, all_near)
-        } else {
-            self.walk_clipped::<SHARED>(walk, a, inside, all_near)
+        let start = self.grid_voxel(walk.voxel());
+        let inside = start.is_some() && self.grid_voxel(walk.end()).is_some();
+        match start {
+            Some(start) if inside && (all_near || !self.near_m2.is_finite()) => {
+                self.walk_inside::<SHARED>(walk, start, all_near)
+            }
+            _ => self.walk_clipped::<SHARED>(walk, a, inside, all_near),
         }
     }
 
@@ -309,12 +327,17 @@ impl Coverage {
     /// by a batch of voxels: its branches mispredict often, and apart from them the loads of
     /// a batch overlap.
     #[inline(always)]
-    fn walk_inside<const SHARED: bool>(&self, mut walk: Dda, all_near: bool) -> [u64; 3] {
+    fn walk_inside<const SHARED: bool>(
+        &self,
+        mut walk: Dda,
+        start: UVec3,
+        all_near: bool,
+    ) -> [u64; 3] {
         let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
         let signs = walk.step_signs().as_i64vec3();
         let (dx, dy) = (i64::from(self.dims.x), i64::from(self.dims.y));
         let stride = [signs.x, signs.y * dx, signs.z * dx * dy];
-        let mut i = self.index((walk.voxel() - self.origin_voxel).as_uvec3()) as i64;
+        let mut i = self.index(start) as i64;
         // The bits a revisited voxel has: observed, and near when near is counted apart.
         let wanted = if all_near { 3 } else { 1 };
         let mut batch = [0usize; 64];
@@ -352,8 +375,8 @@ impl Coverage {
         [new, new_interior, new_near]
     }
 
-    /// [`Self::walk`] of any ray: voxels outside the grid are skipped, and the near range is
-    /// tested per voxel unless `all_near`.
+    /// [`Self::walk`] of any ray: voxels outside the grid are skipped (none when `inside`: both
+    /// ends in the grid), and the near range is tested per voxel unless `all_near`.
     fn walk_clipped<const SHARED: bool>(
         &self,
         walk: Dda,
@@ -363,17 +386,22 @@ impl Coverage {
     ) -> [u64; 3] {
         let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
         let mut entered = false;
+        let signs = walk.step_signs();
         for v in walk {
-            let g = v - self.origin_voxel;
-            if !inside && !self.in_grid(g) {
-                // The grid is a box: a walk that has left it never comes back.
-                if entered {
+            let g = if inside {
+                (v - self.origin_voxel).as_uvec3()
+            } else if let Some(g) = self.grid_voxel(v) {
+                g
+            } else {
+                // The grid is a box and the walk moves one way per axis: once it has left the
+                // grid, or is beyond a face it moves away from, it never comes back.
+                if entered || self.moving_away(v, signs) {
                     break;
                 }
                 continue;
-            }
+            };
             entered = true;
-            let i = self.index(g.as_uvec3());
+            let i = self.index(g);
             if self.seen.set::<SHARED>(2 * i) {
                 new += 1;
                 new_interior += u64::from(self.interior.get(i));
@@ -416,6 +444,7 @@ mod tests {
     use super::*;
     use crate::world::tests::box_room;
     use proptest::prelude::*;
+    use std::collections::HashSet;
 
     fn grid() -> Coverage {
         let world = World::new(box_room([6.0, 4.0, 3.0])).unwrap();
@@ -473,8 +502,7 @@ mod tests {
         (0..=n)
             .filter_map(|i| {
                 let p = a + (b - a) * (i as f32 / n as f32);
-                let v = cov.voxel_of(p);
-                cov.in_grid(v).then(|| cov.index(v.as_uvec3()))
+                cov.voxel_of(p).map(|v| cov.index(v))
             })
             .collect()
     }
@@ -492,6 +520,80 @@ mod tests {
 
     fn any_pt() -> impl Strategy<Value = Vec3> {
         prop_oneof![pt(), lattice_pt()]
+    }
+
+    /// Ends a sensor can hand over besides ordinary ones: far beyond the grid (a lattice index
+    /// that saturates `i32`), and non-finite.
+    fn odd_pt() -> impl Strategy<Value = Vec3> {
+        let far = prop_oneof![
+            Just(1e10f32),
+            Just(-1e10),
+            Just(1e30),
+            Just(-3e38),
+            Just(120.0)
+        ];
+        let bad = prop_oneof![Just(f32::NAN), Just(f32::INFINITY), Just(f32::NEG_INFINITY)];
+        prop_oneof![
+            4 => any_pt(),
+            2 => (pt(), 0..3usize, far).prop_map(|(mut p, k, x)| {
+                p[k] = x;
+                p
+            }),
+            1 => (pt(), 0..3usize, bad).prop_map(|(mut p, k, x)| {
+                p[k] = x;
+                p
+            }),
+        ]
+    }
+
+    /// The plain walk the grid's fast paths must agree with: each ray's grid voxels observed,
+    /// near by the voxel centre's distance from the ray's start (all of a ray short enough
+    /// for every centre to be within range, the documented shortcut; all without a range).
+    /// Returns [observed, observed interior, near].
+    fn reference_counts(cov: &Coverage, origin: Vec3, ends: &[Vec3], near_m2: f32) -> [u64; 3] {
+        let (mut observed, mut near) = (HashSet::new(), HashSet::new());
+        let half_diagonal = 0.5 * 3f32.sqrt() * cov.voxel_m;
+        for &b in ends {
+            let short = (origin.distance(b) + half_diagonal).powi(2) <= near_m2;
+            // Origins lie within a metre of the grid (a few dozen voxels a side): every grid
+            // voxel of a walk comes within its first 10,000 steps (a far end's walk has 2^31).
+            for v in Dda::new(origin, b, cov.voxel_m).take(10_000) {
+                let Some(g) = cov.grid_voxel(v) else {
+                    continue;
+                };
+                let i = cov.index(g);
+                observed.insert(i);
+                let centre = (v.as_vec3() + 0.5) * cov.voxel_m;
+                if !near_m2.is_finite() || short || centre.distance_squared(origin) <= near_m2 {
+                    near.insert(i);
+                }
+            }
+        }
+        let interior = observed.iter().filter(|&&i| cov.interior.get(i)).count();
+        [observed.len() as u64, interior as u64, near.len() as u64]
+    }
+
+    #[test]
+    fn a_non_finite_or_far_ray_marks_only_its_grid_voxels() {
+        let origin = Vec3::new(0.5, 0.5, 0.5);
+        for near in [None, Some(2.0)] {
+            let mut cov = grid();
+            if let Some(r) = near {
+                cov = cov.with_near_range(r);
+            }
+            let bad = [
+                Vec3::new(f32::NAN, 0.5, 0.5),
+                Vec3::new(0.5, f32::INFINITY, 0.5),
+            ];
+            assert_eq!(cov.integrate(origin, &bad, false), 0);
+            assert_eq!((cov.observed_count, cov.near_count), (0, 0));
+            // Along +x, a far end and one just past the grid mark the same voxels.
+            let far = cov.integrate(origin, &[Vec3::new(1e10, 0.5, 0.5)], false);
+            let mut past = grid();
+            let near_edge = past.integrate(origin, &[Vec3::new(120.0, 0.5, 0.5)], false);
+            assert_eq!(far, near_edge);
+            assert!(far > 0);
+        }
     }
 
     proptest! {
@@ -537,6 +639,33 @@ mod tests {
                     }
                 }
             }
+        }
+
+        /// Every path of `integrate` (inside the grid or clipped, near all along, tested per
+        /// voxel or uncounted, one thread or shared, a place seen or not) counts as the plain
+        /// walk does.
+        #[test]
+        fn integrate_counts_as_the_plain_walk(
+            origin in any_pt(),
+            ends in proptest::collection::vec(odd_pt(), 1..24),
+            split in 0..24usize,
+            near_m in prop_oneof![Just(f32::INFINITY), Just(0.5f32), Just(2.0), Just(50.0)],
+            parallel in any::<bool>(),
+        ) {
+            let mut cov = grid();
+            if near_m.is_finite() {
+                cov = cov.with_near_range(near_m);
+            }
+            // In two goes: the second walks voxels the first already counted.
+            let split = split.min(ends.len());
+            let new = cov.integrate(origin, &ends[..split], parallel)
+                + cov.integrate(origin, &ends[split..], parallel);
+            let [observed, interior, near] = reference_counts(&cov, origin, &ends, near_m * near_m);
+            prop_assert_eq!(new, observed);
+            prop_assert_eq!(cov.observed_count, observed);
+            prop_assert_eq!(cov.observed_interior_count, interior);
+            prop_assert_eq!(cov.near_count, near);
+            prop_assert_eq!(cov.seen.count_even(), observed);
         }
 
         #[test]
