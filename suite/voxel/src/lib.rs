@@ -146,9 +146,17 @@ impl Dda {
     #[inline]
     pub fn step(&mut self) -> Option<usize> {
         self.first_pending = false;
+        self.advance()
+    }
+
+    /// One move (see [`Dda::step`]), the first voxel's flag left as it is.
+    #[inline(always)]
+    fn advance(&mut self) -> Option<usize> {
         if self.left == 0 {
             return None;
         }
+        // One arm per axis with constant indices keeps the state in registers (a dynamic
+        // index spills it to the stack and stalls on store forwarding).
         let [tx, ty, tz] = self.t_max;
         let axis = if tx <= ty && tx <= tz {
             self.step_axis::<0>();
@@ -174,20 +182,7 @@ impl Iterator for Dda {
             self.first_pending = false;
             return Some(IVec3::from_array(self.v));
         }
-        if self.left == 0 {
-            return None;
-        }
-        // One arm per axis with constant indices keeps the state in registers (a dynamic
-        // index spills it to the stack and stalls on store forwarding).
-        let [tx, ty, tz] = self.t_max;
-        if tx <= ty && tx <= tz {
-            self.step_axis::<0>();
-        } else if ty <= tz {
-            self.step_axis::<1>();
-        } else {
-            self.step_axis::<2>();
-        }
-        self.left -= 1;
+        self.advance()?;
         Some(IVec3::from_array(self.v))
     }
 

@@ -163,15 +163,19 @@ impl Coverage {
     /// In 64 bits: a far point's lattice index saturates at the ends of `i32`, and its offset
     /// from the grid's corner need not fit in 32.
     fn grid_voxel(&self, v: IVec3) -> Option<UVec3> {
-        let g = v.as_i64vec3() - self.origin_voxel.as_i64vec3();
+        let g = self.offset(v);
         let inside = g.cmpge(I64Vec3::ZERO).all() && g.cmplt(self.dims.as_i64vec3()).all();
         inside.then(|| g.as_uvec3())
     }
 
-    /// Is the lattice voxel `v` beyond one of the grid's faces on an axis the walk's `signs`
-    /// move away from it (or not at all) along?
-    fn moving_away(&self, v: IVec3, signs: IVec3) -> bool {
-        let g = v.as_i64vec3() - self.origin_voxel.as_i64vec3();
+    /// The lattice voxel `v` relative to the grid's voxel 0.
+    fn offset(&self, v: IVec3) -> I64Vec3 {
+        v.as_i64vec3() - self.origin_voxel.as_i64vec3()
+    }
+
+    /// Is the grid offset `g` (outside the grid) beyond one of its faces on an axis the
+    /// walk's `signs` move away from it (or not at all) along?
+    fn moving_away(&self, g: I64Vec3, signs: IVec3) -> bool {
         let dims = self.dims.as_i64vec3();
         (0..3).any(|k| (g[k] < 0 && signs[k] <= 0) || (g[k] >= dims[k] && signs[k] >= 0))
     }
@@ -395,7 +399,7 @@ impl Coverage {
             } else {
                 // The grid is a box and the walk moves one way per axis: once it has left the
                 // grid, or is beyond a face it moves away from, it never comes back.
-                if entered || self.moving_away(v, signs) {
+                if entered || self.moving_away(self.offset(v), signs) {
                     break;
                 }
                 continue;
