@@ -149,6 +149,34 @@ impl Dda {
         self.advance()
     }
 
+    /// Moves the walk past every face crossing below segment parameter `t` (0 at `a`, 1 at
+    /// `b`): to the voxel it is in at `t`, with the same state as the [`Dda::step`] calls that
+    /// get there (a step takes the lowest (crossing, axis), so every crossing below `t` comes
+    /// before every other; each axis's crossings are the same running sums). Returns the
+    /// number of moves made. After it, [`Dda::voxel`] is the voxel reached, and the iterator
+    /// yields that voxel next.
+    pub fn advance_to(&mut self, t: f32) -> u64 {
+        let before = self.left;
+        while self.t_max[0] < t {
+            self.step_axis::<0>();
+        }
+        while self.t_max[1] < t {
+            self.step_axis::<1>();
+        }
+        while self.t_max[2] < t {
+            self.step_axis::<2>();
+        }
+        let moved: u64 = before
+            - (u64::from(self.remaining[0])
+                + u64::from(self.remaining[1])
+                + u64::from(self.remaining[2]));
+        self.left = before - moved;
+        if moved > 0 {
+            self.first_pending = true;
+        }
+        moved
+    }
+
     /// One move (see [`Dda::step`]), the first voxel's flag left as it is.
     #[inline(always)]
     fn advance(&mut self) -> Option<usize> {
@@ -339,6 +367,65 @@ mod tests {
 
     fn pt() -> impl Strategy<Value = Vec3> {
         (-3.0..3.0f32, -3.0..3.0f32, -3.0..3.0f32).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    fn state(w: &Dda) -> ([i32; 3], [u32; 3], [u32; 3], u64, bool) {
+        (
+            w.v,
+            w.t_max.map(f32::to_bits),
+            w.remaining,
+            w.left,
+            w.first_pending,
+        )
+    }
+
+    /// A point within 3 m: anywhere, or on a 0.1 m lattice (ends on faces, edges and corners,
+    /// and exact diagonals, where the walk breaks ties).
+    fn near() -> impl Strategy<Value = Vec3> {
+        prop_oneof![
+            pt(),
+            (-30i32..30, -30i32..30, -30i32..30)
+                .prop_map(|(x, y, z)| Vec3::new(x as f32, y as f32, z as f32) * 0.1),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(5000))]
+        #[test]
+        fn advancing_to_a_parameter_is_stepping_to_it(
+            a in near(),
+            b in prop_oneof![near(), (-1e5f32..1e5, -1e5f32..1e5, -1e3f32..1e3).prop_map(|(x, y, z)| Vec3::new(x, y, z))],
+            s in prop_oneof![Just(0.2f32), Just(0.1f32), 0.05..1.0f32],
+            pre in 0usize..20,
+            t in prop_oneof![-0.1f32..1.2, Just(0.0f32), Just(1.0f32), Just(f32::NAN), Just(f32::INFINITY), 0.0f32..0.05],
+        ) {
+            let mut walk = Dda::new(a, b, s);
+            for _ in 0..pre {
+                walk.step();
+            }
+            // The reference: step while the next move's crossing is below t.
+            let mut reference = walk.clone();
+            let mut moves = 0u64;
+            while reference.left > 0 && reference.t_max.iter().any(|&c| c < t) {
+                reference.step();
+                moves += 1;
+            }
+            if moves > 0 {
+                reference.first_pending = true;
+            }
+            prop_assert_eq!(walk.advance_to(t), moves);
+            prop_assert_eq!(state(&walk), state(&reference));
+            // And the voxel reached holds the segment's point at t (within rounding), unless
+            // the walk was already past it.
+            if (0.0..=1.0).contains(&t) && pre == 0 && (b - a).length() < 10.0 {
+                let p = a.lerp(b, t);
+                prop_assert!(in_grown_voxel(p, walk.voxel(), s, 1e-3 * s), "{:?} not in {:?}", p, walk.voxel());
+            }
+            // The iterator goes on from the voxel reached.
+            if moves > 0 {
+                prop_assert_eq!(walk.next(), Some(reference.voxel()));
+            }
+        }
     }
 
     proptest! {

@@ -12,6 +12,22 @@ use voxel::Dda;
 
 use crate::world::World;
 
+/// How many voxels around the sensor [`Coverage::seen_radius_m`] looks (3.2 m at 0.2 m).
+const SEEN_SEARCH_VOXELS: i32 = 16;
+
+/// The steepest slope (|dz| over horizontal distance) of the finite rays `origin → end`:
+/// infinite if one is vertical, 0 for none.
+fn steepest_slope(origin: Vec3, ends: &[Vec3]) -> f32 {
+    ends.iter()
+        .map(|&e| e - origin)
+        .filter(|d| d.is_finite())
+        // NaN for a ray of no length (no direction, nothing to jump).
+        .map(|d| d.z * d.z / (d.x * d.x + d.y * d.y))
+        .filter(|s| !s.is_nan())
+        .fold(0.0f32, f32::max)
+        .sqrt()
+}
+
 /// A dense bit grid of voxels over an axis-aligned box.
 #[derive(Debug)]
 struct BitGrid {
@@ -283,15 +299,18 @@ impl Coverage {
     /// depend on the thread count.
     pub fn integrate(&mut self, origin: Vec3, ends: &[Vec3], parallel: bool) -> u64 {
         let this = &*self;
+        // Every ray's first `seen_m` are through voxels this sweep cannot change: jump them.
+        let seen_m =
+            this.seen_radius_m(origin, steepest_slope(origin, ends)) - 2.0 * this.margin_m();
         let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
         let [new, new_interior, new_near] = if parallel {
             ends.par_iter()
                 .with_min_len(512)
-                .map(|e| this.walk::<true>(origin, *e))
+                .map(|e| this.walk::<true>(origin, *e, seen_m))
                 .reduce(|| [0; 3], add)
         } else {
             ends.iter()
-                .map(|e| this.walk::<false>(origin, *e))
+                .map(|e| this.walk::<false>(origin, *e, seen_m))
                 .fold([0; 3], add)
         };
         self.observed_count += new;
@@ -300,10 +319,72 @@ impl Coverage {
         new
     }
 
+    /// A distance [m] beyond the rounding of a walk's face crossings: a voxel the walk enters
+    /// before crossing parameter `t` holds a segment point within it of `a + t (b - a)`. A
+    /// twentieth of a voxel: the walk's own test holds it to a thousandth, and the jumped
+    /// crossings (at most ~50, within [`SEEN_SEARCH_VOXELS`]) each round by half an ulp of a
+    /// parameter below 1, some 3e-6 of a ray that would have to be 10^4 voxels long to matter.
+    fn margin_m(&self) -> f32 {
+        0.05 * self.voxel_m
+    }
+
+    /// The bits a walk inside the grid sets on a voxel ([`Self::walk_inside`]'s rays: near all
+    /// along, or no near range counted).
+    fn inside_bits(&self) -> u64 {
+        if self.near_m2.is_finite() { 3 } else { 1 }
+    }
+
+    /// How far [m] from `p` every voxel a ray from `p` can reach is done: each grid voxel
+    /// closer than this (its nearest point) that comes within the margin of a ray no steeper
+    /// than `slope` (|dz| over horizontal distance) already has the bits a walk inside the grid
+    /// would set, so no such ray can change the grid that near. It looks
+    /// [`SEEN_SEARCH_VOXELS`] voxels around `p` (beyond that it answers no more); a voxel off
+    /// the grid counts as not done.
+    fn seen_radius_m(&self, p: Vec3, slope: f32) -> f32 {
+        let h = self.voxel_m;
+        let Some(c) = self.voxel_of(p) else {
+            return 0.0;
+        };
+        let n = SEEN_SEARCH_VOXELS;
+        let mut nearest2 = (n as f32 * h).powi(2);
+        let wanted = self.inside_bits();
+        // A point within the margin of the cone |dz| <= slope * rho has |dz| <= slope * rho +
+        // (slope + 1) * margin; a little more for the rounding of this test.
+        let slope = slope * (1.0 + 1e-4);
+        let reach = (slope + 1.0) * self.margin_m() * 1.01;
+        let (c, dims) = (c.as_ivec3(), self.dims.as_ivec3());
+        for dy in -n..=n {
+            for dx in -n..=n {
+                // The column's voxels, relative to p: their farthest horizontal point, and the
+                // height band a ray can come within the margin of there.
+                let lo = self.origin + (c + IVec3::new(dx, dy, 0)).as_vec3() * h - p;
+                let far_x = lo.x.abs().max((lo.x + h).abs());
+                let far_y = lo.y.abs().max((lo.y + h).abs());
+                // (Infinite for a vertical ray: the whole column.)
+                let band = slope * (far_x * far_x + far_y * far_y).sqrt() + reach;
+                let layer = |z: f32| ((z - self.origin.z) / h).floor() - c.z as f32;
+                let z0 = layer(p.z - band).max(-n as f32) as i32;
+                let z1 = layer(p.z + band).min(n as f32) as i32;
+                for dz in z0..=z1 {
+                    let g = c + IVec3::new(dx, dy, dz);
+                    let inside = g.cmpge(IVec3::ZERO).all() && g.cmplt(dims).all();
+                    if inside && self.seen.all(2 * self.index(g.as_uvec3()), wanted) {
+                        continue;
+                    }
+                    let lo = self.origin + g.as_vec3() * h;
+                    let gap = (lo - p).max(p - (lo + Vec3::splat(h))).max(Vec3::ZERO);
+                    nearest2 = nearest2.min(gap.length_squared());
+                }
+            }
+        }
+        nearest2.sqrt()
+    }
+
     /// Marks the grid voxels of the segment `a → b` observed, walked by [`voxel::Dda`] (the
     /// expert map's walk); returns newly observed, of them interior, and newly observed
-    /// within the near range.
-    fn walk<const SHARED: bool>(&self, a: Vec3, b: Vec3) -> [u64; 3] {
+    /// within the near range. The voxels of its first `seen_m` [m] (see
+    /// [`Self::seen_radius_m`], less twice the margin) are jumped when the ray is inside the grid.
+    fn walk<const SHARED: bool>(&self, a: Vec3, b: Vec3, seen_m: f32) -> [u64; 3] {
         // Every voxel the walk visits holds a point of the segment, so its centre lies within
         // half a voxel diagonal of it: a ray that short is near all along, with no test.
         let half_diagonal = 0.5 * 3f32.sqrt() * self.voxel_m;
@@ -320,7 +401,21 @@ impl Coverage {
         let inside = start.is_some() && self.grid_voxel(walk.end()).is_some();
         match start {
             Some(start) if inside && (all_near || !self.near_m2.is_finite()) => {
-                self.walk_inside::<SHARED>(walk, start, all_near)
+                let mut walk = walk;
+                let length_m = a.distance(b);
+                if seen_m > 0.0 && length_m > 0.0 {
+                    // Every voxel entered before parameter seen_m / length holds a segment
+                    // point within seen_m + margin of a: done already (the bits it would set).
+                    walk.advance_to(seen_m / length_m);
+                }
+                // The walk stays in the box of its ends, both in the grid; (were it not, the
+                // whole walk again).
+                match self.grid_voxel(walk.voxel()) {
+                    Some(at) => self.walk_inside::<SHARED>(walk, at, all_near),
+                    None => {
+                        self.walk_inside::<SHARED>(Dda::new(a, b, self.voxel_m), start, all_near)
+                    }
+                }
             }
             _ => self.walk_clipped::<SHARED>(walk, a, inside, all_near),
         }
@@ -665,6 +760,76 @@ mod tests {
             let new = cov.integrate(origin, &ends[..split], parallel)
                 + cov.integrate(origin, &ends[split..], parallel);
             let [observed, interior, near] = reference_counts(&cov, origin, &ends, near_m * near_m);
+            prop_assert_eq!(new, observed);
+            prop_assert_eq!(cov.observed_count, observed);
+            prop_assert_eq!(cov.observed_interior_count, interior);
+            prop_assert_eq!(cov.near_count, near);
+            prop_assert_eq!(cov.seen.count_even(), observed);
+        }
+
+        /// A place seen around the sensor (a dense bubble of rays first), then more rays:
+        /// their first metre or so is jumped (the seen radius), and the counts are the plain
+        /// walk's all the same. Either rays in every direction (the seen radius is a ball's),
+        /// or a LiDAR's fan within 15 degrees of horizontal (only the fan is seen, and the
+        /// radius is the fan's).
+        #[test]
+        fn a_jumped_start_counts_as_the_plain_walk(
+            origin in prop_oneof![
+                (1.6..4.4f32, 1.6..2.4f32, 1.3..1.7f32).prop_map(|(x, y, z)| Vec3::new(x, y, z)),
+                (16..44i32, 16..24i32, 13..17i32)
+                    .prop_map(|(x, y, z)| Vec3::new(x as f32, y as f32, z as f32) * 0.1),
+            ],
+            bubble_m in 1.0..1.4f32,
+            fan in any::<bool>(),
+            steep in any::<bool>(),
+            odd in proptest::collection::vec(odd_pt(), 1..40),
+            fan_rays in proptest::collection::vec((0.0..6.3f32, -0.26..0.26f32, 0.05..6.0f32), 1..60),
+            near_m in prop_oneof![Just(f32::INFINITY), Just(2.0f32), Just(50.0)],
+            parallel in any::<bool>(),
+        ) {
+            let mut cov = grid();
+            if near_m.is_finite() {
+                cov = cov.with_near_range(near_m);
+            }
+            let toward = |az: f32, el: f32| Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            // 4000 directions on a golden spiral (rays ~7 cm apart at the bubble's radius), or
+            // 21 channels 2 degrees apart x 900 azimuths, a little beyond the fan's 15 degrees
+            // (the voxels the fan's rays come within a margin of, above and below it).
+            let bubble: Vec<Vec3> = if fan {
+                (0..21 * 900)
+                    .map(|i| {
+                        let el = (-20.0 + 2.0 * (i % 21) as f32).to_radians();
+                        let az = (i / 21) as f32 * 0.4f32.to_radians();
+                        origin + toward(az, el) * bubble_m
+                    })
+                    .collect()
+            } else {
+                let n = 4000;
+                (0..n)
+                    .map(|i| {
+                        let z = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+                        let r = (1.0 - z * z).sqrt();
+                        let phi = i as f32 * 2.399_963;
+                        origin + Vec3::new(r * phi.cos(), r * phi.sin(), z) * bubble_m
+                    })
+                    .collect()
+            };
+            // Steep: the rays climb to 34 degrees, beyond the 20 the bubble saw (a fan too
+            // narrow for the rays would jump voxels they must mark).
+            let climb = if steep { 2.3 } else { 1.0 };
+            let ends: Vec<Vec3> = if fan {
+                fan_rays.iter().map(|&(az, el, r)| origin + toward(az, el * climb) * r).collect()
+            } else {
+                odd
+            };
+            let first = cov.integrate(origin, &bubble, parallel);
+            let seen_m = cov.seen_radius_m(origin, steepest_slope(origin, &ends));
+            if !(fan && steep) {
+                prop_assert!(seen_m > 0.6, "the bubble left only {seen_m} m seen");
+            }
+            let new = first + cov.integrate(origin, &ends, parallel);
+            let all: Vec<Vec3> = bubble.iter().chain(&ends).copied().collect();
+            let [observed, interior, near] = reference_counts(&cov, origin, &all, near_m * near_m);
             prop_assert_eq!(new, observed);
             prop_assert_eq!(cov.observed_count, observed);
             prop_assert_eq!(cov.observed_interior_count, interior);
