@@ -233,6 +233,82 @@ pub fn dda(a: Vec3, b: Vec3, voxel_m: f32, mut visit: impl FnMut(IVec3) -> bool)
     }
 }
 
+/// Distance [m] beyond the rounding of a walk's face crossings, for [`done_radius_m`] and
+/// [`Dda::advance_to`]: a voxel a walk enters before crossing parameter `t` holds a segment
+/// point within it of `a + t (b - a)`. A twentieth of a voxel: the walk's own test holds it to
+/// a thousandth, and a jump over at most a few dozen crossings rounds each by half an ulp of a
+/// parameter below 1, some 3e-6 of a ray that would have to be 10^4 voxels long to matter.
+pub fn jump_margin_m(voxel_m: f32) -> f32 {
+    0.05 * voxel_m
+}
+
+/// Voxels a side around the start [`done_radius_m`] looks (3.2 m at 0.2 m).
+pub const DONE_SEARCH_VOXELS: i32 = 16;
+
+/// The steepest slope (|dz| over horizontal distance) of the finite segments `origin → end`:
+/// infinite if one is vertical, 0 for none.
+pub fn steepest_slope(origin: Vec3, ends: &[Vec3]) -> f32 {
+    ends.iter()
+        .map(|&e| e - origin)
+        .filter(|d| d.is_finite())
+        // NaN for a segment of no length (no direction).
+        .map(|d| d.z * d.z / (d.x * d.x + d.y * d.y))
+        .filter(|s| !s.is_nan())
+        .fold(0.0f32, f32::max)
+        .sqrt()
+}
+
+/// How far [m] from `p` the walks from `p` of segments no steeper than `slope` (see
+/// [`steepest_slope`]) go through voxels that are all `done`: every voxel (on `voxel_m`
+/// voxels) whose nearest point is closer than this to `p` and that comes within
+/// [`jump_margin_m`] of such a segment is done. A walk can then jump to parameter
+/// `(radius - 2 margin) / length` ([`Dda::advance_to`]) past voxels that are all done.
+///
+/// It looks [`DONE_SEARCH_VOXELS`] voxels around `p` (no more than that far), within the
+/// height band such segments reach in each column.
+pub fn done_radius_m(
+    p: Vec3,
+    voxel_m: f32,
+    slope: f32,
+    mut done: impl FnMut(IVec3) -> bool,
+) -> f32 {
+    let h = voxel_m;
+    let c = floor_to_voxel(p / h);
+    let n = DONE_SEARCH_VOXELS;
+    let mut nearest2 = (n as f32 * h).powi(2);
+    if !p.is_finite() {
+        return 0.0;
+    }
+    // A point within the margin of the cone |dz| <= slope * rho has |dz| <= slope * rho +
+    // (slope + 1) * margin; a little more for the rounding of this test.
+    let slope = slope * (1.0 + 1e-4);
+    let reach = (slope + 1.0) * jump_margin_m(h) * 1.01;
+    for dy in -n..=n {
+        for dx in -n..=n {
+            // The column's voxels, relative to p: their farthest horizontal point, and the
+            // height band a segment can come within the margin of there (infinite for a
+            // vertical one: the whole column).
+            let lo = (c + IVec3::new(dx, dy, 0)).as_vec3() * h - p;
+            let far_x = lo.x.abs().max((lo.x + h).abs());
+            let far_y = lo.y.abs().max((lo.y + h).abs());
+            let band = slope * (far_x * far_x + far_y * far_y).sqrt() + reach;
+            let layer = |z: f32| (z / h).floor() - c.z as f32;
+            let z0 = layer(p.z - band).max(-n as f32) as i32;
+            let z1 = layer(p.z + band).min(n as f32) as i32;
+            for dz in z0..=z1 {
+                let v = c + IVec3::new(dx, dy, dz);
+                if done(v) {
+                    continue;
+                }
+                let lo = v.as_vec3() * h;
+                let gap = (lo - p).max(p - (lo + Vec3::splat(h))).max(Vec3::ZERO);
+                nearest2 = nearest2.min(gap.length_squared());
+            }
+        }
+    }
+    nearest2.sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

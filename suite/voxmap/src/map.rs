@@ -93,6 +93,10 @@ pub(crate) fn voxel_of(p: Vec3, voxel_m: f32) -> IVec3 {
 /// [`VoxelMap::integrate_parallel`] (below it, the second thread costs more than it saves).
 pub const PARALLEL_MIN_POINTS: usize = 4096;
 
+/// Scans with fewer points than this are integrated without the jump over known voxels
+/// ([`VoxelMap::integrate`]; the search for them costs some 10^4 voxel reads).
+pub const JUMP_MIN_POINTS: usize = 1024;
+
 /// `dst = max(dst, src)` voxel by voxel; the (free, occupied) counts of `dst` before and after.
 fn merge_block(dst: &mut Block, src: &Block) -> ((u64, u64), (u64, u64)) {
     let (mut free_was, mut occ_was, mut free_now, mut occ_now) = (0u32, 0u32, 0u32, 0u32);
@@ -390,6 +394,28 @@ impl VoxelMap {
     /// occupied voxel, so the result does not depend on the order of rays or scans.
     /// Non-finite points (and a non-finite origin) are ignored.
     pub fn integrate(&mut self, origin: Vec3, points_world: &[Vec3]) {
+        let skip_m = self.known_start_m(origin, points_world);
+        self.integrate_jumping(origin, points_world, skip_m);
+    }
+
+    /// How far [m] every ray of the scan goes through voxels this map already knows (free
+    /// or occupied, which a free ray does not change), less the walk's margin twice: the
+    /// stretch [`Self::clear_ray`] jumps ([`voxel::done_radius_m`]). Zero for scans under
+    /// [`JUMP_MIN_POINTS`] (the search would cost more than it saves).
+    fn known_start_m(&self, origin: Vec3, points_world: &[Vec3]) -> f32 {
+        if points_world.len() < JUMP_MIN_POINTS || !origin.is_finite() {
+            return 0.0;
+        }
+        let slope = voxel::steepest_slope(origin, points_world);
+        let mut cursor = Cursor::new(self);
+        let known_m = voxel::done_radius_m(origin, self.cfg.voxel_m, slope, |v| {
+            cursor.code(v) != UNKNOWN
+        });
+        known_m - 2.0 * voxel::jump_margin_m(self.cfg.voxel_m)
+    }
+
+    /// [`Self::integrate`], each ray's first `skip_m` [m] jumped (voxels known already).
+    fn integrate_jumping(&mut self, origin: Vec3, points_world: &[Vec3], skip_m: f32) {
         if !origin.is_finite() {
             return;
         }
@@ -402,10 +428,11 @@ impl VoxelMap {
             let delta = p - origin;
             let dist_m = delta.length();
             if dist_m <= max_m {
-                self.clear_ray(origin, p, true, &mut cache);
+                self.clear_ray(origin, p, true, skip_m, &mut cache);
                 self.mark_hit(self.voxel_of(p), &mut cache);
             } else {
-                self.clear_ray(origin, origin + delta * (max_m / dist_m), false, &mut cache);
+                let end = origin + delta * (max_m / dist_m);
+                self.clear_ray(origin, end, false, skip_m, &mut cache);
             }
         }
     }
@@ -424,14 +451,17 @@ impl VoxelMap {
             self.integrate(origin, points_world);
             return;
         }
+        // Both halves jump what this map knows: the second map's voxels there are raised
+        // to this map's (higher) states by the merge anyway.
+        let skip_m = self.known_start_m(origin, points_world);
         let mut half = self
             .half
             .take()
             .unwrap_or_else(|| Box::new(Self::empty(self.cfg.clone())));
         let (first, second) = points_world.split_at(points_world.len() / 2);
         rayon::join(
-            || self.integrate(origin, first),
-            || half.integrate(origin, second),
+            || self.integrate_jumping(origin, first, skip_m),
+            || half.integrate_jumping(origin, second, skip_m),
         );
         self.merge(&half);
         half.recycle();
@@ -450,14 +480,27 @@ impl VoxelMap {
         }
     }
 
-    /// Frees the unknown voxels of `a → b`, the last one excluded if `exclude_last`.
+    /// Frees the unknown voxels of `a → b`, the last one excluded if `exclude_last`; the
+    /// walk jumps its first `skip_m` [m] (known voxels: see [`Self::known_start_m`]).
     ///
     /// The walk goes by moves ([`Dda::step`]): within a block the voxel's index moves by the
     /// axis's stride, and only the moved axis's local coordinate is tested for the block's
     /// edge.
-    fn clear_ray(&mut self, a: Vec3, b: Vec3, exclude_last: bool, cache: &mut BlockCache) {
+    fn clear_ray(
+        &mut self,
+        a: Vec3,
+        b: Vec3,
+        exclude_last: bool,
+        skip_m: f32,
+        cache: &mut BlockCache,
+    ) {
         let mut walk = Dda::new(a, b, self.cfg.voxel_m);
         let mut todo = walk.len_left().saturating_sub(u64::from(exclude_last));
+        let length_m = a.distance(b);
+        if skip_m > 0.0 && length_m > 0.0 {
+            // The voxels entered before this parameter are known: nothing to free.
+            todo = todo.saturating_sub(walk.advance_to(skip_m / length_m));
+        }
         if todo == 0 {
             return;
         }
@@ -1131,6 +1174,71 @@ mod tests {
             for h in &hits {
                 if (*h - origin).length() <= 5.0 {
                     prop_assert_eq!(fwd.state(*h), VoxelState::Occupied);
+                }
+            }
+        }
+
+        /// A place known around the sensor (a dense fan of returns on a sphere first), then a
+        /// scan: its rays jump the known start, on one thread or two, and the map is the one
+        /// integration without jumps makes, voxel for voxel and count for count. Steep scans
+        /// climb beyond the fan the first scan knew.
+        #[test]
+        fn a_jumped_start_makes_the_same_map(
+            origin in prop_oneof![
+                pt(1.0),
+                (-10..10i32, -10..10i32, -10..10i32)
+                    .prop_map(|(x, y, z)| Vec3::new(x as f32, y as f32, z as f32) * 0.1),
+            ],
+            sphere_m in 1.0..3.0f32,
+            rays in proptest::collection::vec((0.0..6.3f32, -0.26..0.26f32, 0.05..8.0f32), 1..400),
+            steep in any::<bool>(),
+            margin in 0u32..=2,
+            two_threads in any::<bool>(),
+        ) {
+            let cfg = MapConfig { occupied_margin_voxels: margin, max_ray_m: 6.0, ..MapConfig::default() };
+            let toward = |az: f32, el: f32| Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            // 21 channels 2 degrees apart (to 20 degrees) x 900 azimuths.
+            let known: Vec<Vec3> = (0..21 * 900)
+                .map(|i| {
+                    let el = (-20.0 + 2.0 * (i % 21) as f32).to_radians();
+                    let az = (i / 21) as f32 * 0.4f32.to_radians();
+                    origin + toward(az, el) * sphere_m
+                })
+                .collect();
+            let climb = if steep { 2.3 } else { 1.0 };
+            // Enough rays for the jump (JUMP_MIN_POINTS), each repeated.
+            let scan: Vec<Vec3> = rays
+                .iter()
+                .cycle()
+                .take(JUMP_MIN_POINTS.max(4 * PARALLEL_MIN_POINTS / 3))
+                .map(|&(az, el, r)| origin + toward(az, el * climb) * r)
+                .collect();
+            let mut jumped = VoxelMap::new(cfg.clone()).unwrap();
+            let mut plain = VoxelMap::new(cfg).unwrap();
+            for (m, jump) in [(&mut jumped, true), (&mut plain, false)] {
+                for points in [&known, &scan] {
+                    if !jump {
+                        m.integrate_jumping(origin, points, 0.0);
+                    } else if two_threads {
+                        m.integrate_parallel(origin, points);
+                    } else {
+                        m.integrate(origin, points);
+                    }
+                }
+            }
+            if !steep {
+                let start = jumped.known_start_m(origin, &scan);
+                prop_assert!(start > 0.5, "only {start} m known");
+            }
+            prop_assert_eq!(jumped.counts(), plain.counts());
+            prop_assert_eq!(jumped.counts(), recount(&jumped));
+            let (lo, hi) = (IVec3::splat(-60), IVec3::splat(60));
+            for z in lo.z..hi.z {
+                for y in lo.y..hi.y {
+                    for x in lo.x..hi.x {
+                        let v = IVec3::new(x, y, z);
+                        prop_assert_eq!(jumped.code(v), plain.code(v), "voxel {}", v);
+                    }
                 }
             }
         }

@@ -12,22 +12,6 @@ use voxel::Dda;
 
 use crate::world::World;
 
-/// How many voxels around the sensor [`Coverage::seen_radius_m`] looks (3.2 m at 0.2 m).
-const SEEN_SEARCH_VOXELS: i32 = 16;
-
-/// The steepest slope (|dz| over horizontal distance) of the finite rays `origin → end`:
-/// infinite if one is vertical, 0 for none.
-fn steepest_slope(origin: Vec3, ends: &[Vec3]) -> f32 {
-    ends.iter()
-        .map(|&e| e - origin)
-        .filter(|d| d.is_finite())
-        // NaN for a ray of no length (no direction, nothing to jump).
-        .map(|d| d.z * d.z / (d.x * d.x + d.y * d.y))
-        .filter(|s| !s.is_nan())
-        .fold(0.0f32, f32::max)
-        .sqrt()
-}
-
 /// A dense bit grid of voxels over an axis-aligned box.
 #[derive(Debug)]
 struct BitGrid {
@@ -300,8 +284,8 @@ impl Coverage {
     pub fn integrate(&mut self, origin: Vec3, ends: &[Vec3], parallel: bool) -> u64 {
         let this = &*self;
         // Every ray's first `seen_m` are through voxels this sweep cannot change: jump them.
-        let seen_m =
-            this.seen_radius_m(origin, steepest_slope(origin, ends)) - 2.0 * this.margin_m();
+        let seen_m = this.seen_radius_m(origin, voxel::steepest_slope(origin, ends))
+            - 2.0 * voxel::jump_margin_m(this.voxel_m);
         let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
         let [new, new_interior, new_near] = if parallel {
             ends.par_iter()
@@ -319,65 +303,21 @@ impl Coverage {
         new
     }
 
-    /// A distance [m] beyond the rounding of a walk's face crossings: a voxel the walk enters
-    /// before crossing parameter `t` holds a segment point within it of `a + t (b - a)`. A
-    /// twentieth of a voxel: the walk's own test holds it to a thousandth, and the jumped
-    /// crossings (at most ~50, within [`SEEN_SEARCH_VOXELS`]) each round by half an ulp of a
-    /// parameter below 1, some 3e-6 of a ray that would have to be 10^4 voxels long to matter.
-    fn margin_m(&self) -> f32 {
-        0.05 * self.voxel_m
-    }
-
     /// The bits a walk inside the grid sets on a voxel ([`Self::walk_inside`]'s rays: near all
     /// along, or no near range counted).
     fn inside_bits(&self) -> u64 {
         if self.near_m2.is_finite() { 3 } else { 1 }
     }
 
-    /// How far [m] from `p` every voxel a ray from `p` can reach is done: each grid voxel
-    /// closer than this (its nearest point) that comes within the margin of a ray no steeper
-    /// than `slope` (|dz| over horizontal distance) already has the bits a walk inside the grid
-    /// would set, so no such ray can change the grid that near. It looks
-    /// [`SEEN_SEARCH_VOXELS`] voxels around `p` (beyond that it answers no more); a voxel off
-    /// the grid counts as not done.
+    /// How far [m] from `p` rays no steeper than `slope` go through voxels this grid has
+    /// done ([`voxel::done_radius_m`]): voxels with the bits a walk inside the grid sets (a
+    /// voxel off the grid is not done).
     fn seen_radius_m(&self, p: Vec3, slope: f32) -> f32 {
-        let h = self.voxel_m;
-        let Some(c) = self.voxel_of(p) else {
-            return 0.0;
-        };
-        let n = SEEN_SEARCH_VOXELS;
-        let mut nearest2 = (n as f32 * h).powi(2);
         let wanted = self.inside_bits();
-        // A point within the margin of the cone |dz| <= slope * rho has |dz| <= slope * rho +
-        // (slope + 1) * margin; a little more for the rounding of this test.
-        let slope = slope * (1.0 + 1e-4);
-        let reach = (slope + 1.0) * self.margin_m() * 1.01;
-        let (c, dims) = (c.as_ivec3(), self.dims.as_ivec3());
-        for dy in -n..=n {
-            for dx in -n..=n {
-                // The column's voxels, relative to p: their farthest horizontal point, and the
-                // height band a ray can come within the margin of there.
-                let lo = self.origin + (c + IVec3::new(dx, dy, 0)).as_vec3() * h - p;
-                let far_x = lo.x.abs().max((lo.x + h).abs());
-                let far_y = lo.y.abs().max((lo.y + h).abs());
-                // (Infinite for a vertical ray: the whole column.)
-                let band = slope * (far_x * far_x + far_y * far_y).sqrt() + reach;
-                let layer = |z: f32| ((z - self.origin.z) / h).floor() - c.z as f32;
-                let z0 = layer(p.z - band).max(-n as f32) as i32;
-                let z1 = layer(p.z + band).min(n as f32) as i32;
-                for dz in z0..=z1 {
-                    let g = c + IVec3::new(dx, dy, dz);
-                    let inside = g.cmpge(IVec3::ZERO).all() && g.cmplt(dims).all();
-                    if inside && self.seen.all(2 * self.index(g.as_uvec3()), wanted) {
-                        continue;
-                    }
-                    let lo = self.origin + g.as_vec3() * h;
-                    let gap = (lo - p).max(p - (lo + Vec3::splat(h))).max(Vec3::ZERO);
-                    nearest2 = nearest2.min(gap.length_squared());
-                }
-            }
-        }
-        nearest2.sqrt()
+        voxel::done_radius_m(p, self.voxel_m, slope, |v| {
+            self.grid_voxel(v)
+                .is_some_and(|g| self.seen.all(2 * self.index(g), wanted))
+        })
     }
 
     /// Marks the grid voxels of the segment `a → b` observed, walked by [`voxel::Dda`] (the
@@ -823,7 +763,7 @@ mod tests {
                 odd
             };
             let first = cov.integrate(origin, &bubble, parallel);
-            let seen_m = cov.seen_radius_m(origin, steepest_slope(origin, &ends));
+            let seen_m = cov.seen_radius_m(origin, voxel::steepest_slope(origin, &ends));
             if !(fan && steep) {
                 prop_assert!(seen_m > 0.6, "the bubble left only {seen_m} m seen");
             }
