@@ -242,6 +242,15 @@ pub fn jump_margin_m(voxel_m: f32) -> f32 {
     0.05 * voxel_m
 }
 
+/// How far from the lattice's origin [voxels] [`done_radius_m`] allows a jump (10^4 m at
+/// 0.1 m voxels; a review's check found none wrong out to 2 x 10^5 voxels, and some from
+/// 2 x 10^6).
+pub const JUMP_MAX_VOXELS: f32 = 1e5;
+
+/// Scans with fewer rays than this are walked without the jump ([`done_radius_m`]'s search
+/// costs some 10^4 voxel reads, a vertical ray's 33^3).
+pub const JUMP_MIN_POINTS: usize = 1024;
+
 /// Voxels a side around the start [`done_radius_m`] looks (3.2 m at 0.2 m).
 pub const DONE_SEARCH_VOXELS: i32 = 16;
 
@@ -273,6 +282,11 @@ pub fn done_radius_m(
     mut done: impl FnMut(IVec3) -> bool,
 ) -> f32 {
     let h = voxel_m;
+    // Far from the lattice's origin a coordinate's own rounding outgrows the margin (8 mm
+    // at 1e5 m): no jump there. Worlds are a few hundred metres across.
+    if !((p / h).abs().max_element() <= JUMP_MAX_VOXELS) {
+        return 0.0;
+    }
     let c = floor_to_voxel(p / h);
     let n = DONE_SEARCH_VOXELS;
     let mut nearest2 = (n as f32 * h).powi(2);

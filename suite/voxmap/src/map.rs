@@ -93,9 +93,7 @@ pub(crate) fn voxel_of(p: Vec3, voxel_m: f32) -> IVec3 {
 /// [`VoxelMap::integrate_parallel`] (below it, the second thread costs more than it saves).
 pub const PARALLEL_MIN_POINTS: usize = 4096;
 
-/// Scans with fewer points than this are integrated without the jump over known voxels
-/// ([`VoxelMap::integrate`]; the search for them costs some 10^4 voxel reads).
-pub const JUMP_MIN_POINTS: usize = 1024;
+pub use voxel::JUMP_MIN_POINTS;
 
 /// `dst = max(dst, src)` voxel by voxel; the (free, occupied) counts of `dst` before and after.
 fn merge_block(dst: &mut Block, src: &Block) -> ((u64, u64), (u64, u64)) {

@@ -283,9 +283,14 @@ impl Coverage {
     /// depend on the thread count.
     pub fn integrate(&mut self, origin: Vec3, ends: &[Vec3], parallel: bool) -> u64 {
         let this = &*self;
-        // Every ray's first `seen_m` are through voxels this sweep cannot change: jump them.
-        let seen_m = this.seen_radius_m(origin, voxel::steepest_slope(origin, ends))
-            - 2.0 * voxel::jump_margin_m(this.voxel_m);
+        // Every ray's first `seen_m` are through voxels this sweep cannot change: jump them
+        // (a scan of a few rays does not search).
+        let seen_m = if ends.len() < voxel::JUMP_MIN_POINTS {
+            0.0
+        } else {
+            this.seen_radius_m(origin, voxel::steepest_slope(origin, ends))
+                - 2.0 * voxel::jump_margin_m(this.voxel_m)
+        };
         let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
         let [new, new_interior, new_near] = if parallel {
             ends.par_iter()
@@ -757,11 +762,13 @@ mod tests {
             // Steep: the rays climb to 34 degrees, beyond the 20 the bubble saw (a fan too
             // narrow for the rays would jump voxels they must mark).
             let climb = if steep { 2.3 } else { 1.0 };
+            // Each ray repeated, enough for the jump (a scan of a few rays does not search).
             let ends: Vec<Vec3> = if fan {
                 fan_rays.iter().map(|&(az, el, r)| origin + toward(az, el * climb) * r).collect()
             } else {
                 odd
             };
+            let ends: Vec<Vec3> = ends.iter().cycle().take(voxel::JUMP_MIN_POINTS).copied().collect();
             let first = cov.integrate(origin, &bubble, parallel);
             let seen_m = cov.seen_radius_m(origin, voxel::steepest_slope(origin, &ends));
             if !(fan && steep) {
