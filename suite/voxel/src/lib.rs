@@ -177,6 +177,17 @@ impl Dda {
         moved
     }
 
+    /// [`Dda::advance_to`] the parameter `skip_m` [m] along a segment of `length_m` [m]:
+    /// the jump of [`jump_start_m`]'s stretch (none for a stretch or a segment of no length).
+    #[inline]
+    pub fn advance_m(&mut self, skip_m: f32, length_m: f32) -> u64 {
+        if skip_m > 0.0 && length_m > 0.0 {
+            self.advance_to(skip_m / length_m)
+        } else {
+            0
+        }
+    }
+
     /// One move (see [`Dda::step`]), the first voxel's flag left as it is.
     #[inline(always)]
     fn advance(&mut self) -> Option<usize> {
@@ -251,6 +262,16 @@ pub const JUMP_MAX_VOXELS: f32 = 1e5;
 /// costs some 10^4 voxel reads, a vertical ray's 33^3).
 pub const JUMP_MIN_POINTS: usize = 1024;
 
+/// How far [m] every ray `p → end` of a scan can jump ([`Dda::advance_m`]) past voxels
+/// that are all `done`: [`done_radius_m`] for the scan's steepest ray, less twice
+/// [`jump_margin_m`]. Zero (no jump) for scans under [`JUMP_MIN_POINTS`] rays.
+pub fn jump_start_m(p: Vec3, ends: &[Vec3], voxel_m: f32, done: impl FnMut(IVec3) -> bool) -> f32 {
+    if ends.len() < JUMP_MIN_POINTS {
+        return 0.0;
+    }
+    done_radius_m(p, voxel_m, steepest_slope(p, ends), done) - 2.0 * jump_margin_m(voxel_m)
+}
+
 /// Voxels a side around the start [`done_radius_m`] looks (3.2 m at 0.2 m).
 pub const DONE_SEARCH_VOXELS: i32 = 16;
 
@@ -283,20 +304,20 @@ pub fn done_radius_m(
 ) -> f32 {
     let h = voxel_m;
     // Far from the lattice's origin a coordinate's own rounding outgrows the margin (8 mm
-    // at 1e5 m): no jump there. Worlds are a few hundred metres across.
-    if !((p / h).abs().max_element() <= JUMP_MAX_VOXELS) {
+    // at 1e5 m): no jump there (nor from a non-finite p). Worlds are a few hundred metres
+    // across.
+    let pv = p / h;
+    if !(pv.abs().max_element() <= JUMP_MAX_VOXELS) {
         return 0.0;
     }
-    let c = floor_to_voxel(p / h);
+    let c = floor_to_voxel(pv);
     let n = DONE_SEARCH_VOXELS;
     let mut nearest2 = (n as f32 * h).powi(2);
-    if !p.is_finite() {
-        return 0.0;
-    }
     // A point within the margin of the cone |dz| <= slope * rho has |dz| <= slope * rho +
     // (slope + 1) * margin; a little more for the rounding of this test.
     let slope = slope * (1.0 + 1e-4);
     let reach = (slope + 1.0) * jump_margin_m(h) * 1.01;
+    let layer = |z: f32| (z / h).floor() - c.z as f32;
     for dy in -n..=n {
         for dx in -n..=n {
             // The column's voxels, relative to p: their farthest horizontal point, and the
@@ -306,7 +327,6 @@ pub fn done_radius_m(
             let far_x = lo.x.abs().max((lo.x + h).abs());
             let far_y = lo.y.abs().max((lo.y + h).abs());
             let band = slope * (far_x * far_x + far_y * far_y).sqrt() + reach;
-            let layer = |z: f32| (z / h).floor() - c.z as f32;
             let z0 = layer(p.z - band).max(-n as f32) as i32;
             let z1 = layer(p.z + band).min(n as f32) as i32;
             for dz in z0..=z1 {

@@ -93,8 +93,6 @@ pub(crate) fn voxel_of(p: Vec3, voxel_m: f32) -> IVec3 {
 /// [`VoxelMap::integrate_parallel`] (below it, the second thread costs more than it saves).
 pub const PARALLEL_MIN_POINTS: usize = 4096;
 
-pub use voxel::JUMP_MIN_POINTS;
-
 /// `dst = max(dst, src)` voxel by voxel; the (free, occupied) counts of `dst` before and after.
 fn merge_block(dst: &mut Block, src: &Block) -> ((u64, u64), (u64, u64)) {
     let (mut free_was, mut occ_was, mut free_now, mut occ_now) = (0u32, 0u32, 0u32, 0u32);
@@ -396,20 +394,14 @@ impl VoxelMap {
         self.integrate_jumping(origin, points_world, skip_m);
     }
 
-    /// How far [m] every ray of the scan goes through voxels this map already knows (free
-    /// or occupied, which a free ray does not change), less the walk's margin twice: the
-    /// stretch [`Self::clear_ray`] jumps ([`voxel::done_radius_m`]). Zero for scans under
-    /// [`JUMP_MIN_POINTS`] (the search would cost more than it saves).
+    /// How far [m] every ray of the scan can jump through voxels this map already knows
+    /// (free or occupied, which a free ray does not change): the stretch
+    /// [`Self::clear_ray`] jumps ([`voxel::jump_start_m`]).
     fn known_start_m(&self, origin: Vec3, points_world: &[Vec3]) -> f32 {
-        if points_world.len() < JUMP_MIN_POINTS || !origin.is_finite() {
-            return 0.0;
-        }
-        let slope = voxel::steepest_slope(origin, points_world);
         let mut cursor = Cursor::new(self);
-        let known_m = voxel::done_radius_m(origin, self.cfg.voxel_m, slope, |v| {
+        voxel::jump_start_m(origin, points_world, self.cfg.voxel_m, |v| {
             cursor.code(v) != UNKNOWN
-        });
-        known_m - 2.0 * voxel::jump_margin_m(self.cfg.voxel_m)
+        })
     }
 
     /// [`Self::integrate`], each ray's first `skip_m` [m] jumped (voxels known already).
@@ -494,11 +486,8 @@ impl VoxelMap {
     ) {
         let mut walk = Dda::new(a, b, self.cfg.voxel_m);
         let mut todo = walk.len_left().saturating_sub(u64::from(exclude_last));
-        let length_m = a.distance(b);
-        if skip_m > 0.0 && length_m > 0.0 {
-            // The voxels entered before this parameter are known: nothing to free.
-            todo = todo.saturating_sub(walk.advance_to(skip_m / length_m));
-        }
+        // The voxels entered in the first skip_m are known: nothing to free.
+        todo = todo.saturating_sub(walk.advance_m(skip_m, a.distance(b)));
         if todo == 0 {
             return;
         }
@@ -1204,11 +1193,11 @@ mod tests {
                 })
                 .collect();
             let climb = if steep { 2.3 } else { 1.0 };
-            // Enough rays for the jump (JUMP_MIN_POINTS), each repeated.
+            // Enough rays for the jump (voxel::JUMP_MIN_POINTS), each repeated.
             let scan: Vec<Vec3> = rays
                 .iter()
                 .cycle()
-                .take(JUMP_MIN_POINTS.max(4 * PARALLEL_MIN_POINTS / 3))
+                .take(voxel::JUMP_MIN_POINTS.max(4 * PARALLEL_MIN_POINTS / 3))
                 .map(|&(az, el, r)| origin + toward(az, el * climb) * r)
                 .collect();
             let mut jumped = VoxelMap::new(cfg.clone()).unwrap();

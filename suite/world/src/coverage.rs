@@ -283,14 +283,8 @@ impl Coverage {
     /// depend on the thread count.
     pub fn integrate(&mut self, origin: Vec3, ends: &[Vec3], parallel: bool) -> u64 {
         let this = &*self;
-        // Every ray's first `seen_m` are through voxels this sweep cannot change: jump them
-        // (a scan of a few rays does not search).
-        let seen_m = if ends.len() < voxel::JUMP_MIN_POINTS {
-            0.0
-        } else {
-            this.seen_radius_m(origin, voxel::steepest_slope(origin, ends))
-                - 2.0 * voxel::jump_margin_m(this.voxel_m)
-        };
+        // Every ray's first `seen_m` are through voxels this sweep cannot change: jump them.
+        let seen_m = voxel::jump_start_m(origin, ends, this.voxel_m, |v| this.is_done(v));
         let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
         let [new, new_interior, new_near] = if parallel {
             ends.par_iter()
@@ -308,33 +302,30 @@ impl Coverage {
         new
     }
 
+    /// Has lattice voxel `v` every bit a walk inside the grid sets ([`Self::inside_bits`])?
+    /// A voxel off the grid has not.
+    fn is_done(&self, v: IVec3) -> bool {
+        self.grid_voxel(v)
+            .is_some_and(|g| self.seen.all(2 * self.index(g), self.inside_bits()))
+    }
+
     /// The bits a walk inside the grid sets on a voxel ([`Self::walk_inside`]'s rays: near all
     /// along, or no near range counted).
     fn inside_bits(&self) -> u64 {
         if self.near_m2.is_finite() { 3 } else { 1 }
     }
 
-    /// How far [m] from `p` rays no steeper than `slope` go through voxels this grid has
-    /// done ([`voxel::done_radius_m`]): voxels with the bits a walk inside the grid sets (a
-    /// voxel off the grid is not done).
-    fn seen_radius_m(&self, p: Vec3, slope: f32) -> f32 {
-        let wanted = self.inside_bits();
-        voxel::done_radius_m(p, self.voxel_m, slope, |v| {
-            self.grid_voxel(v)
-                .is_some_and(|g| self.seen.all(2 * self.index(g), wanted))
-        })
-    }
-
     /// Marks the grid voxels of the segment `a → b` observed, walked by [`voxel::Dda`] (the
     /// expert map's walk); returns newly observed, of them interior, and newly observed
     /// within the near range. The voxels of its first `seen_m` [m] (see
-    /// [`Self::seen_radius_m`], less twice the margin) are jumped when the ray is inside the grid.
+    /// [`voxel::jump_start_m`]) are jumped when the ray is inside the grid.
     fn walk<const SHARED: bool>(&self, a: Vec3, b: Vec3, seen_m: f32) -> [u64; 3] {
         // Every voxel the walk visits holds a point of the segment, so its centre lies within
         // half a voxel diagonal of it: a ray that short is near all along, with no test.
         let half_diagonal = 0.5 * 3f32.sqrt() * self.voxel_m;
+        let length_m = a.distance(b);
         let all_near =
-            self.near_m2.is_finite() && (a.distance(b) + half_diagonal).powi(2) <= self.near_m2;
+            self.near_m2.is_finite() && (length_m + half_diagonal).powi(2) <= self.near_m2;
         let walk = Dda::new(a, b, self.voxel_m);
         if walk.len_left() == 0 {
             // A segment with a non-finite end: no voxels (and `walk.voxel()` is none of them).
@@ -346,21 +337,13 @@ impl Coverage {
         let inside = start.is_some() && self.grid_voxel(walk.end()).is_some();
         match start {
             Some(start) if inside && (all_near || !self.near_m2.is_finite()) => {
+                // Every voxel entered in the first seen_m is done already (the bits it would
+                // set); the walk goes on from its grid voxel (in the box of its ends).
+                let first = walk.voxel();
                 let mut walk = walk;
-                let length_m = a.distance(b);
-                if seen_m > 0.0 && length_m > 0.0 {
-                    // Every voxel entered before parameter seen_m / length holds a segment
-                    // point within seen_m + margin of a: done already (the bits it would set).
-                    walk.advance_to(seen_m / length_m);
-                }
-                // The walk stays in the box of its ends, both in the grid; (were it not, the
-                // whole walk again).
-                match self.grid_voxel(walk.voxel()) {
-                    Some(at) => self.walk_inside::<SHARED>(walk, at, all_near),
-                    None => {
-                        self.walk_inside::<SHARED>(Dda::new(a, b, self.voxel_m), start, all_near)
-                    }
-                }
+                walk.advance_m(seen_m, length_m);
+                let at = (start.as_ivec3() + (walk.voxel() - first)).as_uvec3();
+                self.walk_inside::<SHARED>(walk, at, all_near)
             }
             _ => self.walk_clipped::<SHARED>(walk, a, inside, all_near),
         }
@@ -594,6 +577,24 @@ mod tests {
     /// near by the voxel centre's distance from the ray's start (all of a ray short enough
     /// for every centre to be within range, the documented shortcut; all without a range).
     /// Returns [observed, observed interior, near].
+    /// `cov`'s counts (and `new`, what its integrations returned) are those of the plain
+    /// walk of every ray `origin → ends`.
+    fn counts_are_the_plain_walks(
+        cov: &Coverage,
+        new: u64,
+        origin: Vec3,
+        ends: &[Vec3],
+        near_m: f32,
+    ) -> Result<(), TestCaseError> {
+        let [observed, interior, near] = reference_counts(cov, origin, ends, near_m * near_m);
+        prop_assert_eq!(new, observed);
+        prop_assert_eq!(cov.observed_count, observed);
+        prop_assert_eq!(cov.observed_interior_count, interior);
+        prop_assert_eq!(cov.near_count, near);
+        prop_assert_eq!(cov.seen.count_even(), observed);
+        Ok(())
+    }
+
     fn reference_counts(cov: &Coverage, origin: Vec3, ends: &[Vec3], near_m2: f32) -> [u64; 3] {
         let (mut observed, mut near) = (HashSet::new(), HashSet::new());
         let half_diagonal = 0.5 * 3f32.sqrt() * cov.voxel_m;
@@ -704,12 +705,7 @@ mod tests {
             let split = split.min(ends.len());
             let new = cov.integrate(origin, &ends[..split], parallel)
                 + cov.integrate(origin, &ends[split..], parallel);
-            let [observed, interior, near] = reference_counts(&cov, origin, &ends, near_m * near_m);
-            prop_assert_eq!(new, observed);
-            prop_assert_eq!(cov.observed_count, observed);
-            prop_assert_eq!(cov.observed_interior_count, interior);
-            prop_assert_eq!(cov.near_count, near);
-            prop_assert_eq!(cov.seen.count_even(), observed);
+            counts_are_the_plain_walks(&cov, new, origin, &ends, near_m)?;
         }
 
         /// A place seen around the sensor (a dense bubble of rays first), then more rays:
@@ -770,18 +766,13 @@ mod tests {
             };
             let ends: Vec<Vec3> = ends.iter().cycle().take(voxel::JUMP_MIN_POINTS).copied().collect();
             let first = cov.integrate(origin, &bubble, parallel);
-            let seen_m = cov.seen_radius_m(origin, voxel::steepest_slope(origin, &ends));
+            let seen_m = voxel::done_radius_m(origin, cov.voxel_m, voxel::steepest_slope(origin, &ends), |v| cov.is_done(v));
             if !(fan && steep) {
                 prop_assert!(seen_m > 0.6, "the bubble left only {seen_m} m seen");
             }
             let new = first + cov.integrate(origin, &ends, parallel);
             let all: Vec<Vec3> = bubble.iter().chain(&ends).copied().collect();
-            let [observed, interior, near] = reference_counts(&cov, origin, &all, near_m * near_m);
-            prop_assert_eq!(new, observed);
-            prop_assert_eq!(cov.observed_count, observed);
-            prop_assert_eq!(cov.observed_interior_count, interior);
-            prop_assert_eq!(cov.near_count, near);
-            prop_assert_eq!(cov.seen.count_even(), observed);
+            counts_are_the_plain_walks(&cov, new, origin, &all, near_m)?;
         }
 
         #[test]
