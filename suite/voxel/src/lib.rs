@@ -538,6 +538,116 @@ mod tests {
         }
     }
 
+    /// A done predicate for the jump's law: every voxel done but `holes` (offsets from
+    /// `c`) and, when `plane` is given, the voxels whose centre lies beyond it (`n . (v - c)
+    /// > d`, offsets in voxels): irregular regions, as a real map's unknown pockets are.
+    fn done_but(
+        c: IVec3,
+        holes: &HashSet<IVec3>,
+        plane: Option<(Vec3, f32)>,
+    ) -> impl Fn(IVec3) -> bool + '_ {
+        move |v| {
+            let o = v - c;
+            !holes.contains(&o) && plane.is_none_or(|(n, d)| n.dot(o.as_vec3() + 0.5) <= d)
+        }
+    }
+
+    /// Offsets of not-done voxels: anywhere in the search cube, or in the fan's few layers.
+    fn holes() -> impl Strategy<Value = HashSet<IVec3>> {
+        let n = DONE_SEARCH_VOXELS;
+        let anywhere = (-n..=n, -n..=n, -n..=n).prop_map(|(x, y, z)| IVec3::new(x, y, z));
+        let flat = (-n..=n, -n..=n, -3..=3).prop_map(|(x, y, z)| IVec3::new(x, y, z));
+        proptest::collection::hash_set(prop_oneof![anywhere, flat], 0..40)
+    }
+
+    /// Ray directions no steeper than `slope` (the steepest among them exactly that steep;
+    /// vertical when it is infinite), lengths from a millimetre to 25 m.
+    fn rays(slope: f32) -> impl Strategy<Value = Vec<Vec3>> {
+        let ray = (
+            0.0..std::f32::consts::TAU,
+            -1.0..1.0f32,
+            prop_oneof![0.001..0.5f32, 0.5..25.0f32],
+        );
+        proptest::collection::vec(ray, 1..24).prop_map(move |rs| {
+            let mut out: Vec<Vec3> = rs
+                .iter()
+                .map(|&(az, u, len)| {
+                    let z = if slope.is_finite() {
+                        u * slope
+                    } else {
+                        u * 1e3
+                    };
+                    Vec3::new(az.cos(), az.sin(), z).normalize() * len
+                })
+                .collect();
+            let (az, _, len) = rs[0];
+            out[0] = if slope.is_finite() {
+                Vec3::new(az.cos(), az.sin(), slope).normalize() * len
+            } else {
+                Vec3::new(0.0, 0.0, -len)
+            };
+            out
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(3000))]
+        /// The jump's law, end to end: with the stretch [`jump_start_m`] gives, every voxel a
+        /// ray's walk visits before the voxel [`Dda::advance_m`] lands on is done, for done
+        /// regions of any shape, rays of any slope up to vertical, and starts out to
+        /// [`JUMP_MAX_VOXELS`] from the lattice's origin.
+        #[test]
+        fn a_jump_passes_only_done_voxels(
+            s in prop_oneof![Just(0.2f32), Just(0.1f32), 0.05..0.5f32],
+            at in prop_oneof![
+                (-3.0..3.0f32, -3.0..3.0f32, -3.0..3.0f32),
+                (-1.0..1.0f32, -1.0..1.0f32, -1.0..1.0f32).prop_map(|(x, y, z)| (x * 0.999e5, y * 0.999e5, z * 0.999e5)),
+                (-30i32..30, -30i32..30, -30i32..30).prop_map(|(x, y, z)| (x as f32 * 0.1, y as f32 * 0.1, z as f32 * 0.1)),
+            ],
+            on_lattice in any::<bool>(),
+            far in any::<bool>(),
+            holes in holes(),
+            plane in proptest::option::of(((-1.0..1.0f32, -1.0..1.0f32, -1.0..1.0f32), 0.0..12.0f32)),
+            dirs in prop_oneof![Just(0.0f32), 0.01..0.3f32, 0.3..3.0f32, Just(f32::INFINITY)]
+                .prop_flat_map(rays),
+        ) {
+            // `far`: `at` is in voxels (to 10^5 from the origin), else in metres.
+            let p = if far { Vec3::from(at) * s } else { Vec3::from(at) };
+            let c = floor_to_voxel(p / s);
+            let plane = plane
+                .map(|((x, y, z), d)| (Vec3::new(x, y, z), d))
+                .filter(|(n, _)| n.length() > 0.1)
+                .map(|(n, d)| (n.normalize(), d));
+            let done = done_but(c, &holes, plane);
+            // `on_lattice`: the rays end on a 0.05 m lattice from the start (with a start on
+            // one too, through faces, edges and corners, where the walk breaks ties).
+            let dirs: Vec<Vec3> = if on_lattice {
+                dirs.iter().map(|d| (*d * 20.0).round() * 0.05).collect()
+            } else {
+                dirs
+            };
+            let ends: Vec<Vec3> = dirs.iter().map(|&d| p + d).cycle().take(JUMP_MIN_POINTS).collect();
+            let skip_m = jump_start_m(p, &ends, s, &done);
+            prop_assert!(skip_m <= DONE_SEARCH_VOXELS as f32 * s);
+            for &e in &ends[..dirs.len()] {
+                let mut walk = Dda::new(p, e, s);
+                let mut reference = walk.clone();
+                let moves = walk.advance_m(skip_m, p.distance(e));
+                // The voxels jumped: the first, and every one entered before the landing.
+                let mut jumped = vec![reference.voxel()];
+                for _ in 1..moves {
+                    reference.step();
+                    jumped.push(reference.voxel());
+                }
+                if moves > 0 {
+                    for v in jumped {
+                        prop_assert!(done(v), "jumped {:?} (offset {:?}), not done: {} m of {:?} -> {:?}", v, v - c, skip_m, p, e);
+                    }
+                }
+            }
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(500))]
         #[test]
