@@ -1,13 +1,13 @@
 //! Criterion benches of the map's hot paths: integrating one full synthetic VLP-16 scan (28,800
 //! rays from the centre of a 4 m radius, 60 m tube; one thread and two), a 34 x 34 x 6 m dense
-//! snapshot, box checks.
+//! snapshot, box checks; the scan by Voxblox's fast integration too.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::hint::black_box;
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use glam::Vec3;
-use voxmap::{Dda, MapConfig, VoxelMap};
+use voxmap::{Dda, Integration, MapConfig, VoxelMap};
 
 const TUBE_RADIUS_M: f32 = 4.0;
 const TUBE_HALF_LENGTH_M: f32 = 30.0;
@@ -91,6 +91,39 @@ fn benches(c: &mut Criterion) {
     });
     c.bench_function("integrate_scan/same_scan_again_2threads", |b| {
         b.iter(|| map.integrate_parallel(origin, black_box(&scan)));
+    });
+
+    // Voxblox's fast integration (gbplanner1's `method: fast`), the same scan.
+    let fast = MapConfig {
+        integration: Integration::Fast,
+        ..MapConfig::default()
+    };
+    c.bench_function("integrate_scan/fast_fresh_map", |b| {
+        b.iter_batched(
+            || VoxelMap::new(fast.clone()).unwrap(),
+            |mut map| {
+                map.integrate(origin, &scan);
+                map
+            },
+            BatchSize::LargeInput,
+        );
+    });
+    c.bench_function("integrate_scan/fast_fresh_map_2threads", |b| {
+        b.iter_batched(
+            || VoxelMap::new(fast.clone()).unwrap(),
+            |mut map| {
+                map.integrate_parallel(origin, &scan);
+                map
+            },
+            BatchSize::LargeInput,
+        );
+    });
+    let mut fast_map = VoxelMap::new(fast.clone()).unwrap();
+    fast_map.integrate(origin, &scan);
+    let (fast_free, fast_occupied) = fast_map.counts();
+    eprintln!("one tube scan, fast integration: {fast_free} free, {fast_occupied} occupied voxels");
+    c.bench_function("integrate_scan/fast_same_scan_again", |b| {
+        b.iter(|| fast_map.integrate(origin, black_box(&scan)));
     });
 
     let half_region = Vec3::new(17.0, 17.0, 3.0);

@@ -20,6 +20,60 @@ pub struct MapConfig {
     /// when their centre is within one voxel of a surface, on either side of it. 0 marks the
     /// hit voxel only. At most 3.
     pub occupied_margin_voxels: u32,
+    /// How a scan's rays are integrated (see [`Integration`]). Default `exact`; gbplanner1's
+    /// Voxblox runs `fast`.
+    #[serde(skip_serializing_if = "Integration::is_exact")]
+    pub integration: Integration,
+    /// `fast` integration only: a point is not integrated when an earlier point of the same
+    /// half scan, of the same kind (a return within `max_ray_m`, or one beyond it), lies in
+    /// the same cell of a lattice this many times finer than the voxels (cells taken within
+    /// each voxel, so the two share their voxel). Voxblox's `start_voxel_subsampling_factor`,
+    /// default 2 (gbplanner1 keeps it). In [1, 16].
+    #[serde(skip_serializing_if = "is_default_subsampling")]
+    pub fast_start_subsampling: f32,
+    /// `fast` integration only: a ray, walked from its return back to the sensor, stops once
+    /// more than this many consecutive voxels of it were visited by earlier rays of the same
+    /// half scan. Voxblox's `max_consecutive_ray_collisions`, default 2 (gbplanner1 keeps it).
+    #[serde(skip_serializing_if = "is_default_collisions")]
+    pub fast_max_consecutive_collisions: u32,
+}
+
+/// How [`crate::VoxelMap::integrate`] walks a scan's rays.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integration {
+    /// Every voxel of every ray, from the sensor to the return: the map does not depend on the
+    /// order of rays or scans. The default, and what the suite's baselines were measured with.
+    #[default]
+    Exact,
+    /// Voxblox's fast integrator, the method gbplanner1's mine configuration runs (`method:
+    /// "fast"` in its `voxblox_sim_config.yaml`): each half of a scan (points in their order)
+    /// skips a point whose cell of a finer lattice an earlier point of its kind started in
+    /// (`fast_start_subsampling`), and walks each ray from its return back towards the sensor,
+    /// stopping once more than `fast_max_consecutive_collisions` consecutive voxels were
+    /// already visited by the half's earlier rays. Free space near the sensor is carved by the
+    /// first rays through it only, so the map depends on the order of points (deterministically)
+    /// and keeps some voxels unknown that `exact` frees. Voxblox's sets are approximate hashes
+    /// shared by its threads; these are exact and per half, so the map does not depend on the
+    /// thread count.
+    Fast,
+}
+
+impl Integration {
+    fn is_exact(&self) -> bool {
+        *self == Integration::Exact
+    }
+}
+
+const DEFAULT_START_SUBSAMPLING: f32 = 2.0;
+const DEFAULT_MAX_CONSECUTIVE_COLLISIONS: u32 = 2;
+
+fn is_default_subsampling(f: &f32) -> bool {
+    *f == DEFAULT_START_SUBSAMPLING
+}
+
+fn is_default_collisions(n: &u32) -> bool {
+    *n == DEFAULT_MAX_CONSECUTIVE_COLLISIONS
 }
 
 impl Default for MapConfig {
@@ -28,6 +82,9 @@ impl Default for MapConfig {
             voxel_m: 0.2,
             max_ray_m: 50.0,
             occupied_margin_voxels: 1,
+            integration: Integration::Exact,
+            fast_start_subsampling: DEFAULT_START_SUBSAMPLING,
+            fast_max_consecutive_collisions: DEFAULT_MAX_CONSECUTIVE_COLLISIONS,
         }
     }
 }
@@ -57,6 +114,13 @@ impl MapConfig {
                 field: "occupied_margin_voxels",
                 value: f64::from(self.occupied_margin_voxels),
                 reason: "must be at most 3",
+            });
+        }
+        if !(self.fast_start_subsampling >= 1.0 && self.fast_start_subsampling <= 16.0) {
+            return Err(MapError::InvalidConfig {
+                field: "fast_start_subsampling",
+                value: f64::from(self.fast_start_subsampling),
+                reason: "must be in [1, 16]",
             });
         }
         Ok(())
@@ -150,6 +214,27 @@ mod tests {
                 },
                 "occupied_margin_voxels",
             ),
+            (
+                MapConfig {
+                    fast_start_subsampling: 0.5,
+                    ..MapConfig::default()
+                },
+                "fast_start_subsampling",
+            ),
+            (
+                MapConfig {
+                    fast_start_subsampling: f32::NAN,
+                    ..MapConfig::default()
+                },
+                "fast_start_subsampling",
+            ),
+            (
+                MapConfig {
+                    fast_start_subsampling: 17.0,
+                    ..MapConfig::default()
+                },
+                "fast_start_subsampling",
+            ),
         ] {
             match cfg.validate() {
                 Err(MapError::InvalidConfig { field: f, .. }) => assert_eq!(f, field),
@@ -164,6 +249,25 @@ mod tests {
             .validate()
             .is_ok()
         );
+    }
+
+    /// The integration method reads as gbplanner1's Voxblox names it; the defaults are not
+    /// written out (so the configuration recorded with a default run is what it was before
+    /// the method existed).
+    #[test]
+    fn the_integration_method_reads_by_name_and_defaults_stay_unwritten() {
+        let cfg: MapConfig = serde_json::from_str(r#"{"integration": "fast"}"#).unwrap();
+        assert_eq!(cfg.integration, Integration::Fast);
+        assert_eq!(cfg.fast_start_subsampling, 2.0);
+        assert_eq!(cfg.fast_max_consecutive_collisions, 2);
+        assert!(serde_json::from_str::<MapConfig>(r#"{"integration": "merged"}"#).is_err());
+        assert_eq!(
+            serde_json::to_string(&MapConfig::default()).unwrap(),
+            r#"{"voxel_m":0.2,"max_ray_m":50.0,"occupied_margin_voxels":1}"#
+        );
+        let written = serde_json::to_string(&cfg).unwrap();
+        assert!(written.contains(r#""integration":"fast""#), "{written}");
+        assert_eq!(serde_json::from_str::<MapConfig>(&written).unwrap(), cfg);
     }
 
     #[test]

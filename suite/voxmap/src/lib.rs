@@ -18,7 +18,7 @@ mod dense;
 mod hash;
 mod map;
 
-pub use config::{MapConfig, MapError};
+pub use config::{Integration, MapConfig, MapError};
 pub use dense::{DenseGrid, RayGrid};
 pub use hash::{FastHasher, FastHasherBuilder};
 pub use map::{

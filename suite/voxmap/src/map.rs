@@ -1,12 +1,12 @@
 //! The sparse occupancy map (`VoxelMap`): hashed blocks of 16³ voxels, one byte per voxel,
 //! scan integration by DDA, and the box, sweep and gain-ray queries of the expert.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use glam::{IVec3, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{MapConfig, MapError};
+use crate::config::{Integration, MapConfig, MapError};
 use crate::dense::{DenseGrid, RayGrid};
 use crate::hash::FastHasherBuilder;
 use voxel::Dda;
@@ -260,6 +260,77 @@ pub struct VoxelMap {
     half: Option<Box<VoxelMap>>,
     /// Blocks of a cleared map kept for reuse, all unknown.
     spare: Vec<Box<Block>>,
+    /// The per-scan sets of [`Integration::Fast`] (empty between integrations).
+    fast: FastSets,
+}
+
+/// The cell of [`Integration::Fast`]'s start lattice that point `p` is in, with its kind
+/// (`hit`): its voxel, and which of the cells `1 / k` of a voxel a side (the last ones cut
+/// short for a fractional `k`) it is in within that voxel. Cells are taken within voxels, so a
+/// point skipped for its cell is in the voxel of the point that took the cell, whatever the
+/// rounding: the same hit voxel.
+fn start_cell(p: Vec3, voxel_m: f32, k: f32, hit: bool) -> (IVec3, u16) {
+    let u = p / voxel_m;
+    let v = voxel::floor_to_voxel(u);
+    // In [0, ceil(k) - 1] <= 15 per axis (four bits each), whatever rounding gave (the
+    // offset is at least 0 but for rounding, so truncation floors it).
+    let top = k.ceil() as i32 - 1;
+    let sub = ((u - v.as_vec3()) * k)
+        .as_ivec3()
+        .clamp(IVec3::ZERO, IVec3::splat(top));
+    let bits = sub.x as u16 | (sub.y as u16) << 4 | (sub.z as u16) << 8 | u16::from(hit) << 12;
+    (v, bits)
+}
+
+/// Words of a block's bit set (a bit per voxel).
+const BLOCK_WORDS: usize = BLOCK_LEN / 64;
+
+/// The sets a [`Integration::Fast`] integration keeps over one half scan: the voxels its rays
+/// visited (a bit per voxel of each arena block touched, the touched blocks listed for the
+/// reset), and the cells of the finer start lattice its points started in, with their kind.
+#[derive(Debug, Clone, Default)]
+struct FastSets {
+    visited: Vec<[u64; BLOCK_WORDS]>,
+    touched: Vec<bool>,
+    touched_list: Vec<u32>,
+    starts: HashSet<(IVec3, u16), FastHasherBuilder>,
+}
+
+impl FastSets {
+    /// Makes room for arena block `at`'s bits and lists it for the reset: before
+    /// [`Self::visit`] on its voxels.
+    #[inline]
+    fn enter(&mut self, at: u32) {
+        let b = at as usize;
+        if b >= self.visited.len() {
+            self.visited.resize(b + 1, [0; BLOCK_WORDS]);
+            self.touched.resize(b + 1, false);
+        }
+        if !self.touched[b] {
+            self.touched[b] = true;
+            self.touched_list.push(at);
+        }
+    }
+
+    /// Marks voxel `i` of arena block `at` ([`Self::enter`]ed) visited; true if it was
+    /// already.
+    #[inline]
+    fn visit(&mut self, at: u32, i: usize) -> bool {
+        let word = &mut self.visited[at as usize][i / 64];
+        let mask = 1u64 << (i % 64);
+        let was = *word & mask != 0;
+        *word |= mask;
+        was
+    }
+
+    /// Empties both sets (only the blocks touched are wiped).
+    fn reset(&mut self) {
+        for at in self.touched_list.drain(..) {
+            self.visited[at as usize] = [0; BLOCK_WORDS];
+            self.touched[at as usize] = false;
+        }
+        self.starts.clear();
+    }
 }
 
 impl VoxelMap {
@@ -279,6 +350,7 @@ impl VoxelMap {
             occupied: 0,
             half: None,
             spare: Vec::new(),
+            fast: FastSets::default(),
         }
     }
 
@@ -389,9 +461,98 @@ impl VoxelMap {
     /// included). Occupied is sticky (noise-free simulation): a free ray never clears an
     /// occupied voxel, so the result does not depend on the order of rays or scans.
     /// Non-finite points (and a non-finite origin) are ignored.
+    ///
+    /// That is [`Integration::Exact`], the default; [`Integration::Fast`] walks fewer voxels
+    /// (see it), each half of the scan on its own.
     pub fn integrate(&mut self, origin: Vec3, points_world: &[Vec3]) {
-        let skip_m = self.known_start_m(origin, points_world);
-        self.integrate_jumping(origin, points_world, skip_m);
+        match self.cfg.integration {
+            Integration::Exact => {
+                let skip_m = self.known_start_m(origin, points_world);
+                self.integrate_jumping(origin, points_world, skip_m);
+            }
+            Integration::Fast => {
+                let (first, second) = points_world.split_at(points_world.len() / 2);
+                self.integrate_fast(origin, first);
+                self.integrate_fast(origin, second);
+            }
+        }
+    }
+
+    /// [`Integration::Fast`] of one half scan (see it): points in their order, each a ray
+    /// walked from its return (or its end at `max_ray_m`) back towards `origin`.
+    fn integrate_fast(&mut self, origin: Vec3, points_world: &[Vec3]) {
+        if !origin.is_finite() {
+            return;
+        }
+        let mut sets = std::mem::take(&mut self.fast);
+        sets.reset();
+        let max_m = self.cfg.max_ray_m;
+        let k = self.cfg.fast_start_subsampling;
+        let mut cache = BlockCache::default();
+        for &p in points_world {
+            if !p.is_finite() {
+                continue;
+            }
+            let delta = p - origin;
+            let dist_m = delta.length();
+            let hit = dist_m <= max_m;
+            // A point whose start cell an earlier point of its kind took adds (almost)
+            // nothing: its hit voxel is that point's.
+            if !sets.starts.insert(start_cell(p, self.cfg.voxel_m, k, hit)) {
+                continue;
+            }
+            let end = if hit {
+                p
+            } else {
+                origin + delta * (max_m / dist_m)
+            };
+            self.fast_ray(end, origin, hit, &mut sets, &mut cache);
+            if hit {
+                self.mark_hit(self.voxel_of(p), &mut cache);
+            }
+        }
+        sets.reset();
+        self.fast = sets;
+    }
+
+    /// Frees the unknown voxels of `end → origin`, the first one excluded if `hit`, until
+    /// more than `fast_max_consecutive_collisions` consecutive voxels were visited already.
+    fn fast_ray(
+        &mut self,
+        end: Vec3,
+        origin: Vec3,
+        hit: bool,
+        sets: &mut FastSets,
+        cache: &mut BlockCache,
+    ) {
+        let limit = self.cfg.fast_max_consecutive_collisions;
+        let mut collisions = 0u32;
+        let mut first = true;
+        // The block of the last voxel (rays stay in one for many voxels).
+        let (mut key, mut at) = (IVec3::MAX, 0u32);
+        for v in Dda::new(end, origin, self.cfg.voxel_m) {
+            let (k, i) = split(v);
+            if k != key {
+                key = k;
+                at = cache.index(self, k);
+                sets.enter(at);
+            }
+            if sets.visit(at, i) {
+                collisions += 1;
+                if collisions > limit {
+                    return;
+                }
+            } else {
+                collisions = 0;
+            }
+            if !(first && hit) {
+                let cell = &mut self.arena[at as usize][i];
+                let unknown = u8::from(*cell == UNKNOWN);
+                *cell |= unknown;
+                self.free += u64::from(unknown);
+            }
+            first = false;
+        }
     }
 
     /// How far [m] every ray of the scan can jump through voxels this map already knows
@@ -441,18 +602,29 @@ impl VoxelMap {
             self.integrate(origin, points_world);
             return;
         }
-        // Both halves jump what this map knows: the second map's voxels there are raised
-        // to this map's (higher) states by the merge anyway.
-        let skip_m = self.known_start_m(origin, points_world);
         let mut half = self
             .half
             .take()
             .unwrap_or_else(|| Box::new(Self::empty(self.cfg.clone())));
         let (first, second) = points_world.split_at(points_world.len() / 2);
-        rayon::join(
-            || self.integrate_jumping(origin, first, skip_m),
-            || half.integrate_jumping(origin, second, skip_m),
-        );
+        match self.cfg.integration {
+            Integration::Exact => {
+                // Both halves jump what this map knows: the second map's voxels there are
+                // raised to this map's (higher) states by the merge anyway.
+                let skip_m = self.known_start_m(origin, points_world);
+                rayon::join(
+                    || self.integrate_jumping(origin, first, skip_m),
+                    || half.integrate_jumping(origin, second, skip_m),
+                );
+            }
+            // Each half on its own sets, as `integrate` does them one after the other.
+            Integration::Fast => {
+                rayon::join(
+                    || self.integrate_fast(origin, first),
+                    || half.integrate_fast(origin, second),
+                );
+            }
+        }
         self.merge(&half);
         half.recycle();
         self.half = Some(half);
@@ -837,6 +1009,198 @@ mod tests {
         }
     }
 
+    /// Every voxel that is not unknown, with its state, in key order.
+    fn states(m: &VoxelMap) -> Vec<(IVec3, VoxelState)> {
+        let mut out = Vec::new();
+        for (key, &at) in &m.blocks {
+            for (i, &code) in m.arena[at as usize].iter().enumerate() {
+                if code != UNKNOWN {
+                    let l = IVec3::new(
+                        i as i32 & BLOCK_MASK,
+                        (i as i32 >> 4) & BLOCK_MASK,
+                        i as i32 >> 8,
+                    );
+                    out.push((*key * BLOCK_VOXELS + l, VoxelState::from_code(code)));
+                }
+            }
+        }
+        out.sort_by_key(|&(v, _)| (v.x, v.y, v.z));
+        out
+    }
+
+    fn fast(margin: u32) -> MapConfig {
+        MapConfig {
+            occupied_margin_voxels: margin,
+            integration: Integration::Fast,
+            ..MapConfig::default()
+        }
+    }
+
+    /// A VLP-16-like sweep (16 channels, 2 degrees apart, x 1800 azimuths) on a 3 m x 2.4 m
+    /// rectangular tunnel along x, 40 m long, open at both ends (those rays run to 60 m).
+    fn tunnel_sweep(origin: Vec3) -> Vec<Vec3> {
+        (0..16 * 1800)
+            .map(|i| {
+                let el = (-15.0 + 2.0 * (i % 16) as f32).to_radians();
+                let az = (i / 16) as f32 * 0.2f32.to_radians();
+                let d = Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+                let to_wall = |lo: f32, hi: f32, p: f32, d: f32| {
+                    if d > 0.0 {
+                        (hi - p) / d
+                    } else if d < 0.0 {
+                        (lo - p) / d
+                    } else {
+                        f32::INFINITY
+                    }
+                };
+                let r = to_wall(-1.5, 1.5, origin.y, d.y)
+                    .min(to_wall(0.0, 2.4, origin.z, d.z))
+                    .min(to_wall(-20.0, 20.0, origin.x, d.x).max(60.0));
+                origin + d * r
+            })
+            .collect()
+    }
+
+    /// Fast integration on two threads is the map it makes on one (each half on its own
+    /// sets), block for block and count for count, over scans from several poses.
+    #[test]
+    fn fast_integration_is_the_same_on_two_threads() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        for margin in [0, 1] {
+            let (mut one, mut two) = (
+                VoxelMap::new(fast(margin)).unwrap(),
+                VoxelMap::new(fast(margin)).unwrap(),
+            );
+            for k in 0..3 {
+                let origin = Vec3::new(k as f32 * 0.9 - 1.0, 0.13 * k as f32, 1.1);
+                let scan = tunnel_sweep(origin);
+                one.integrate(origin, &scan);
+                pool.install(|| two.integrate_parallel(origin, &scan));
+                assert!(
+                    two.half.is_some(),
+                    "the second half went to the other thread"
+                );
+                assert_eq!(one.counts(), two.counts(), "scan {k}, margin {margin}");
+                assert_eq!(recount(&two), two.counts());
+                assert_eq!(states(&one), states(&two), "scan {k}, margin {margin}");
+            }
+        }
+    }
+
+    /// On a real sweep, fast integration marks the same surfaces and frees less than exact
+    /// integration (the carving near the sensor is left to the first rays through it), and
+    /// nothing that exact integration leaves unknown, away from the walk's ties.
+    #[test]
+    fn fast_integration_keeps_the_surfaces_and_frees_less() {
+        let origin = Vec3::new(0.33, 0.07, 1.13);
+        let scan = tunnel_sweep(origin);
+        let mut exact = map(1);
+        let mut quick = VoxelMap::new(fast(1)).unwrap();
+        exact.integrate(origin, &scan);
+        quick.integrate(origin, &scan);
+        let (occ_fast, occ_exact) = (quick.occupied_voxels(), exact.occupied_voxels());
+        let only_exact: Vec<_> = occ_exact
+            .iter()
+            .filter(|v| !occ_fast.contains(v))
+            .take(8)
+            .collect();
+        let only_fast: Vec<_> = occ_fast
+            .iter()
+            .filter(|v| !occ_exact.contains(v))
+            .take(8)
+            .collect();
+        assert!(
+            occ_fast == occ_exact,
+            "{} vs {}: only exact {only_exact:?}, only fast {only_fast:?}",
+            occ_fast.len(),
+            occ_exact.len()
+        );
+        let (free_exact, free_fast) = (exact.counts().0, quick.counts().0);
+        assert!(free_fast < free_exact, "{free_fast} of {free_exact}");
+        let not_in_exact = states(&quick)
+            .iter()
+            .filter(|&&(v, _)| exact.state_at(v) == VoxelState::Unknown)
+            .count();
+        assert!(
+            not_in_exact * 1000 <= free_fast as usize,
+            "{not_in_exact} of {free_fast}"
+        );
+    }
+
+    /// A fast ray meeting no voxel an earlier ray visited is walked whole, as exactly; one
+    /// along an earlier ray stops on its `fast_max_consecutive_collisions` + 1st visited
+    /// voxel in a row, and leaves unknown what only it would have freed beyond.
+    #[test]
+    fn a_fast_ray_stops_on_voxels_already_visited() {
+        let origin = Vec3::new(0.1, 0.1, 0.1);
+        let a = Vec3::new(10.1, 0.1, 0.1);
+        // Along a but 1 m shorter, and a lateral ray.
+        let b = Vec3::new(9.1, 0.1, 0.1);
+        let c = Vec3::new(0.1, 6.1, 0.1);
+        for limit in [0, 2, 5] {
+            let cfg = MapConfig {
+                fast_max_consecutive_collisions: limit,
+                ..fast(0)
+            };
+            let mut m = VoxelMap::new(cfg).unwrap();
+            m.integrate_fast(origin, &[a, b, c]);
+            let mut e = map(0);
+            e.integrate(origin, &[a, b, c]);
+            assert_eq!(states(&m), states(&e), "limit {limit}");
+        }
+        // Only visited voxels in a row count: runs of two do not stop a ray (limit 2), a run
+        // of three does, on its third voxel.
+        for (visited, freed) in [(vec![40, 41, 30, 31, 20, 21], 50), (vec![42, 41, 40], 9)] {
+            let mut m = VoxelMap::new(fast(0)).unwrap();
+            let mut sets = FastSets::default();
+            let mut cache = BlockCache::default();
+            for x in visited {
+                let (key, i) = split(IVec3::new(x, 0, 0));
+                let at = cache.index(&mut m, key);
+                sets.enter(at);
+                sets.visit(at, i);
+            }
+            // Walked back from a's hit voxel (50, not freed): 49, 48, ...
+            m.fast_ray(a, origin, true, &mut sets, &mut cache);
+            assert_eq!(m.counts().0, freed);
+        }
+        // The stop leaves voxels unknown: `d` climbs one row (y) at voxel x = 25, `e` at 15
+        // and again at 45. Walked back from its end, `e` meets `d`'s row at x = 45 and stops
+        // on its third visited voxel (43), so its voxels x = 15..=24 of row 1, which `d` never
+        // visited (it is in row 0 there), stay unknown; exactly, or with a limit beyond the
+        // ray's length, they are freed. No ray passes a voxel's edge (no tie to break).
+        let d = Vec3::new(10.1, 0.3, 0.1);
+        let e = Vec3::new(12.1, 0.5, 0.1);
+        let mut exact = map(0);
+        exact.integrate(origin, &[d, e]);
+        let mut stopped = VoxelMap::new(fast(0)).unwrap();
+        stopped.integrate_fast(origin, &[d, e]);
+        let mut unlimited = VoxelMap::new(MapConfig {
+            fast_max_consecutive_collisions: 1000,
+            ..fast(0)
+        })
+        .unwrap();
+        unlimited.integrate_fast(origin, &[d, e]);
+        assert_eq!(states(&unlimited), states(&exact));
+        assert_eq!(stopped.occupied_voxels(), exact.occupied_voxels());
+        assert_eq!(stopped.counts().0 + 10, exact.counts().0);
+        for x in 15..=24 {
+            assert_eq!(
+                stopped.state_at(IVec3::new(x, 1, 0)),
+                VoxelState::Unknown,
+                "x {x}"
+            );
+            assert_eq!(
+                exact.state_at(IVec3::new(x, 1, 0)),
+                VoxelState::Free,
+                "x {x}"
+            );
+        }
+    }
+
     #[test]
     fn frontier_voxels_are_free_voxels_facing_unknown() {
         let mut m = map(0);
@@ -1162,6 +1526,40 @@ mod tests {
                 if (*h - origin).length() <= 5.0 {
                     prop_assert_eq!(fwd.state(*h), VoxelState::Occupied);
                 }
+            }
+        }
+
+        /// Fast integration marks the surfaces exact integration marks (a point it skips
+        /// shares its voxel with an earlier one: start cells lie within voxels, whatever the
+        /// factor), and frees only voxels of its rays' walks back to the sensor.
+        #[test]
+        fn fast_integration_marks_every_surface(
+            origin in pt(2.0),
+            hits in proptest::collection::vec(pt(6.0), 1..300),
+            margin in 0u32..=2,
+            subsampling in prop_oneof![(1u32..=4).prop_map(|k| k as f32), 1.0..16.0f32],
+        ) {
+            let exact_cfg = MapConfig { occupied_margin_voxels: margin, max_ray_m: 5.0, ..MapConfig::default() };
+            let cfg = MapConfig { fast_start_subsampling: subsampling, ..fast(margin) };
+            let cfg = MapConfig { max_ray_m: 5.0, ..cfg };
+            let mut exact = VoxelMap::new(exact_cfg).unwrap();
+            let mut quick = VoxelMap::new(cfg).unwrap();
+            // Each point twice, so the start rule skips some.
+            let scan: Vec<Vec3> = hits.iter().chain(&hits).copied().collect();
+            exact.integrate(origin, &scan);
+            quick.integrate(origin, &scan);
+            prop_assert_eq!(quick.counts(), recount(&quick));
+            prop_assert_eq!(quick.occupied_voxels(), exact.occupied_voxels());
+            let walked: HashSet<IVec3> = scan
+                .iter()
+                .flat_map(|&h| {
+                    let d = h - origin;
+                    let end = if d.length() <= 5.0 { h } else { origin + d * (5.0 / d.length()) };
+                    Dda::new(end, origin, 0.2)
+                })
+                .collect();
+            for (v, state) in states(&quick) {
+                prop_assert!(state == VoxelState::Occupied || walked.contains(&v), "{:?} freed off every walk", v);
             }
         }
 
