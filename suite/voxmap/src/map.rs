@@ -706,6 +706,9 @@ impl VoxelMap {
     }
 
     /// Marks a hit voxel and, the first time, its neighbourhood occupied.
+    // Inlined into both integrations: called from two, LLVM made it a call, and the exact
+    // one lost 2-4% (alternated bench binaries).
+    #[inline(always)]
     fn mark_hit(&mut self, v: IVec3, cache: &mut BlockCache) {
         let (key, i) = split(v);
         let m = self.cfg.occupied_margin_voxels as i32;
