@@ -1089,6 +1089,12 @@ mod tests {
                 assert_eq!(one.counts(), two.counts(), "scan {k}, margin {margin}");
                 assert_eq!(recount(&two), two.counts());
                 assert_eq!(states(&one), states(&two), "scan {k}, margin {margin}");
+                let keys = |m: &VoxelMap| {
+                    let mut k: Vec<_> = m.blocks.keys().map(|v| (v.x, v.y, v.z)).collect();
+                    k.sort_unstable();
+                    k
+                };
+                assert_eq!(keys(&one), keys(&two), "the same blocks");
             }
         }
     }
@@ -1200,6 +1206,28 @@ mod tests {
                 exact.state_at(IVec3::new(x, 1, 0)),
                 VoxelState::Free,
                 "x {x}"
+            );
+        }
+    }
+
+    /// A return within range and one beyond it in the same start cell are both integrated:
+    /// the first does not make the second's ray (or hit) redundant.
+    #[test]
+    fn a_hit_and_a_far_point_in_one_start_cell_both_count() {
+        let origin = Vec3::new(0.05, 0.05, 0.05);
+        // 5.02 m (beyond max_ray_m 5) and 4.99 m away, both in voxel 25's first half cell.
+        let (far, hit) = (Vec3::new(5.07, 0.05, 0.05), Vec3::new(5.04, 0.05, 0.05));
+        for order in [[far, hit], [hit, far]] {
+            let mut m = VoxelMap::new(MapConfig {
+                max_ray_m: 5.0,
+                ..fast(0)
+            })
+            .unwrap();
+            m.integrate_fast(origin, &order);
+            assert_eq!(
+                m.state_at(IVec3::new(25, 0, 0)),
+                VoxelState::Occupied,
+                "{order:?}"
             );
         }
     }
@@ -1547,8 +1575,17 @@ mod tests {
             let cfg = MapConfig { max_ray_m: 5.0, ..cfg };
             let mut exact = VoxelMap::new(exact_cfg).unwrap();
             let mut quick = VoxelMap::new(cfg).unwrap();
-            // Each point twice, so the start rule skips some.
-            let scan: Vec<Vec3> = hits.iter().chain(&hits).copied().collect();
+            // Each point twice in a row (the start rule skips the second, in the same half),
+            // then a point a few millimetres across the nearest voxel face in x, and one just
+            // this side of it: start cells straddling faces would mark a hit voxel twice or
+            // drop one.
+            let scan: Vec<Vec3> = hits
+                .iter()
+                .flat_map(|&h| {
+                    let face = (h.x / 0.2).round() * 0.2;
+                    [h, h, Vec3::new(face + 0.003, h.y, h.z), Vec3::new(face - 0.003, h.y, h.z)]
+                })
+                .collect();
             exact.integrate(origin, &scan);
             quick.integrate(origin, &scan);
             prop_assert_eq!(quick.counts(), recount(&quick));
