@@ -595,8 +595,10 @@ impl VoxelMap {
     /// This rests on the map's invariant that a hit voxel's neighbourhood is occupied (a hit
     /// dilates once, so the second map, which dilates afresh, adds nothing there); it holds
     /// for maps built by integration, and [`Self::set_state_at`], which may lower any voxel,
-    /// can break it. Scans under [`PARALLEL_MIN_POINTS`] points are integrated on this
-    /// thread, as is everything when rayon has a single thread.
+    /// can break it. With [`Integration::Fast`] each half keeps its own sets, as
+    /// [`Self::integrate`] runs the halves one after the other, so the map is the same there
+    /// too. Scans under [`PARALLEL_MIN_POINTS`] points are integrated on this thread, as is
+    /// everything when rayon has a single thread.
     pub fn integrate_parallel(&mut self, origin: Vec3, points_world: &[Vec3]) {
         if points_world.len() < PARALLEL_MIN_POINTS || rayon::current_num_threads() < 2 {
             self.integrate(origin, points_world);
