@@ -277,15 +277,24 @@ pub const DONE_SEARCH_VOXELS: i32 = 16;
 
 /// The steepest slope (|dz| over horizontal distance) of the finite segments `origin → end`:
 /// infinite if one is vertical, 0 for none.
+///
+/// The largest `dz² / rho²`, compared cross-multiplied in f64 (no division per segment, and
+/// no overflow: the squares of f32 components and their products stay far inside f64's
+/// range); a segment of no length (0 / 0) never wins. Only the last division rounds, by half
+/// an f32 ulp, within the slack [`done_radius_m`] allows.
 pub fn steepest_slope(origin: Vec3, ends: &[Vec3]) -> f32 {
-    ends.iter()
-        .map(|&e| e - origin)
-        .filter(|d| d.is_finite())
-        // NaN for a segment of no length (no direction).
-        .map(|d| d.z * d.z / (d.x * d.x + d.y * d.y))
-        .filter(|s| !s.is_nan())
-        .fold(0.0f32, f32::max)
-        .sqrt()
+    let (mut dz2, mut rho2) = (0.0f64, 1.0f64);
+    for &e in ends {
+        let d = (e - origin).as_dvec3();
+        if !d.is_finite() {
+            continue;
+        }
+        let (z2, r2) = (d.z * d.z, d.x * d.x + d.y * d.y);
+        if z2 * rho2 > dz2 * r2 {
+            (dz2, rho2) = (z2, r2);
+        }
+    }
+    (dz2 / rho2).sqrt() as f32
 }
 
 /// How far [m] from `p` the walks from `p` of segments no steeper than `slope` (see
@@ -588,6 +597,39 @@ mod tests {
             };
             out
         })
+    }
+
+    proptest! {
+        /// The cross-multiplied steepest slope is the largest ratio of the segments, as the
+        /// plain division per segment finds it (vertical, zero-length and far segments
+        /// included).
+        #[test]
+        fn the_steepest_slope_is_the_largest_ratio(
+            origin in pt(),
+            ends in proptest::collection::vec(prop_oneof![
+                pt(),
+                (-3.0..3.0f32).prop_map(|z| Vec3::new(0.0, 0.0, z)),
+                Just(Vec3::ZERO),
+                (-1.0..1.0f32, -1.0..1.0f32, -1.0..1.0f32).prop_map(|(x, y, z)| Vec3::new(x, y, z) * 3e19),
+            ], 0..40),
+            vertical in any::<bool>(),
+        ) {
+            // Ends relative to the origin for the special ones (straight up, the origin itself).
+            let ends: Vec<Vec3> = ends
+                .iter()
+                .map(|&e| if vertical && e.x == 0.0 { origin + e } else { e })
+                .collect();
+            let plain = ends
+                .iter()
+                .map(|&e| (e - origin).as_dvec3())
+                .filter(|d| d.is_finite())
+                .map(|d| d.z * d.z / (d.x * d.x + d.y * d.y))
+                .filter(|s| !s.is_nan())
+                .fold(0.0f64, f64::max)
+                .sqrt() as f32;
+            let got = steepest_slope(origin, &ends);
+            prop_assert!(got == plain || (got - plain).abs() <= 1e-6 * plain, "{} against {}", got, plain);
+        }
     }
 
     proptest! {

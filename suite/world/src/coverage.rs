@@ -12,6 +12,10 @@ use voxel::Dda;
 
 use crate::world::World;
 
+/// Voxels a walk inside the grid runs ahead of its bit tests ([`Coverage::walk_inside`]); the
+/// buffer is the caller's, one per thread (zeroing 512 bytes per ray cost 2% of an episode).
+const WALK_BATCH: usize = 64;
+
 /// A dense bit grid of voxels over an axis-aligned box.
 #[derive(Debug)]
 struct BitGrid {
@@ -289,11 +293,15 @@ impl Coverage {
         let [new, new_interior, new_near] = if parallel {
             ends.par_iter()
                 .with_min_len(512)
-                .map(|e| this.walk::<true>(origin, *e, seen_m))
+                .map_init(
+                    || [0; WALK_BATCH],
+                    |batch, e| this.walk::<true>(origin, *e, seen_m, batch),
+                )
                 .reduce(|| [0; 3], add)
         } else {
+            let mut batch = [0; WALK_BATCH];
             ends.iter()
-                .map(|e| this.walk::<false>(origin, *e, seen_m))
+                .map(|e| this.walk::<false>(origin, *e, seen_m, &mut batch))
                 .fold([0; 3], add)
         };
         self.observed_count += new;
@@ -319,7 +327,13 @@ impl Coverage {
     /// expert map's walk); returns newly observed, of them interior, and newly observed
     /// within the near range. The voxels of its first `seen_m` [m] (see
     /// [`voxel::jump_start_m`]) are jumped when the ray is inside the grid.
-    fn walk<const SHARED: bool>(&self, a: Vec3, b: Vec3, seen_m: f32) -> [u64; 3] {
+    fn walk<const SHARED: bool>(
+        &self,
+        a: Vec3,
+        b: Vec3,
+        seen_m: f32,
+        batch: &mut [usize; WALK_BATCH],
+    ) -> [u64; 3] {
         // Every voxel the walk visits holds a point of the segment, so its centre lies within
         // half a voxel diagonal of it: a ray that short is near all along, with no test.
         let half_diagonal = 0.5 * 3f32.sqrt() * self.voxel_m;
@@ -343,7 +357,7 @@ impl Coverage {
                 let mut walk = walk;
                 walk.advance_m(seen_m, length_m);
                 let at = (start.as_ivec3() + (walk.voxel() - first)).as_uvec3();
-                self.walk_inside::<SHARED>(walk, at, all_near)
+                self.walk_inside::<SHARED>(walk, at, all_near, batch)
             }
             _ => self.walk_clipped::<SHARED>(walk, a, inside, all_near),
         }
@@ -359,6 +373,7 @@ impl Coverage {
         mut walk: Dda,
         start: UVec3,
         all_near: bool,
+        batch: &mut [usize; WALK_BATCH],
     ) -> [u64; 3] {
         let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
         let signs = walk.step_signs().as_i64vec3();
@@ -367,7 +382,6 @@ impl Coverage {
         let mut i = self.index(start) as i64;
         // The bits a revisited voxel has: observed, and near when near is counted apart.
         let wanted = if all_near { 3 } else { 1 };
-        let mut batch = [0usize; 64];
         let mut done = false;
         while !done {
             let mut n = 0;
