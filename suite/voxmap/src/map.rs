@@ -282,6 +282,32 @@ fn start_cell(p: Vec3, voxel_m: f32, k: f32, hit: bool) -> (IVec3, u16) {
     (v, bits)
 }
 
+/// Where the ray of return `p` from `origin` is integrated to, and whether `p` is a hit:
+/// `p` itself within `max_m`, else the point `max_m` along its direction (the ray then clears
+/// its last voxel too); `None` for a non-finite `p`. Both integrations read points this way.
+#[inline(always)]
+fn ray_end(origin: Vec3, p: Vec3, max_m: f32) -> Option<(Vec3, bool)> {
+    if !p.is_finite() {
+        return None;
+    }
+    let delta = p - origin;
+    let dist_m = delta.length();
+    Some(if dist_m <= max_m {
+        (p, true)
+    } else {
+        (origin + delta * (max_m / dist_m), false)
+    })
+}
+
+/// A free ray's update of one voxel: unknown (0) becomes free (1), branch-free, counted in
+/// `free`; other states are unchanged.
+#[inline(always)]
+fn free_if_unknown(cell: &mut u8, free: &mut u64) {
+    let unknown = u8::from(*cell == UNKNOWN);
+    *cell |= unknown;
+    *free += u64::from(unknown);
+}
+
 /// Words of a block's bit set (a bit per voxel).
 const BLOCK_WORDS: usize = BLOCK_LEN / 64;
 
@@ -490,22 +516,14 @@ impl VoxelMap {
         let k = self.cfg.fast_start_subsampling;
         let mut cache = BlockCache::default();
         for &p in points_world {
-            if !p.is_finite() {
+            let Some((end, hit)) = ray_end(origin, p, max_m) else {
                 continue;
-            }
-            let delta = p - origin;
-            let dist_m = delta.length();
-            let hit = dist_m <= max_m;
+            };
             // A point whose start cell an earlier point of its kind took adds (almost)
             // nothing: its hit voxel is that point's.
             if !sets.starts.insert(start_cell(p, self.cfg.voxel_m, k, hit)) {
                 continue;
             }
-            let end = if hit {
-                p
-            } else {
-                origin + delta * (max_m / dist_m)
-            };
             self.fast_ray(end, origin, hit, &mut sets, &mut cache);
             if hit {
                 self.mark_hit(self.voxel_of(p), &mut cache);
@@ -546,10 +564,7 @@ impl VoxelMap {
                 collisions = 0;
             }
             if !(first && hit) {
-                let cell = &mut self.arena[at as usize][i];
-                let unknown = u8::from(*cell == UNKNOWN);
-                *cell |= unknown;
-                self.free += u64::from(unknown);
+                free_if_unknown(&mut self.arena[at as usize][i], &mut self.free);
             }
             first = false;
         }
@@ -573,17 +588,12 @@ impl VoxelMap {
         let max_m = self.cfg.max_ray_m;
         let mut cache = BlockCache::default();
         for &p in points_world {
-            if !p.is_finite() {
+            let Some((end, hit)) = ray_end(origin, p, max_m) else {
                 continue;
-            }
-            let delta = p - origin;
-            let dist_m = delta.length();
-            if dist_m <= max_m {
-                self.clear_ray(origin, p, true, skip_m, &mut cache);
+            };
+            self.clear_ray(origin, end, hit, skip_m, &mut cache);
+            if hit {
                 self.mark_hit(self.voxel_of(p), &mut cache);
-            } else {
-                let end = origin + delta * (max_m / dist_m);
-                self.clear_ray(origin, end, false, skip_m, &mut cache);
             }
         }
     }
@@ -686,11 +696,7 @@ impl VoxelMap {
             let mut i = local_index(local) as isize;
             // Stay on this block while the ray is in it.
             loop {
-                // Branch-free Unknown (0) → Free (1); other states unchanged.
-                let cell = &mut block[i as usize];
-                let unknown = u8::from(*cell == UNKNOWN);
-                *cell |= unknown;
-                *free += u64::from(unknown);
+                free_if_unknown(&mut block[i as usize], free);
                 todo -= 1;
                 if todo == 0 {
                     return;
