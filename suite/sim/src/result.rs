@@ -131,7 +131,7 @@ pub struct ShadowSummary {
     pub planner: String,
     /// Statistics of its `plan()` wall time [s] (apart from the planner's, never charged).
     pub compute_time_s: TimeStats,
-    /// Statistics of its `observe()` wall time [s] (beside coverage, as the planner's).
+    /// Statistics of its `observe()` wall time [s] (after the planner's, alone as it is).
     pub mapping_time_s: TimeStats,
     /// Calls at which its path was flown instead of the planner's.
     pub take_overs: usize,
@@ -275,8 +275,8 @@ pub struct EpisodeResult {
     pub paths_planned: usize,
     /// Statistics of `plan()` wall time [s].
     pub compute_time_s: TimeStats,
-    /// Statistics of `observe()` wall time (map building) [s], measured while ground-truth
-    /// coverage runs on the other core (with two threads).
+    /// Statistics of `observe()` wall time (map building) [s], measured alone: the previous
+    /// sweep's ground-truth coverage is settled before it, this sweep's starts after it.
     pub mapping_time_s: TimeStats,
     /// Collisions counted (an episode ends at the first).
     pub collisions: usize,

@@ -13,7 +13,7 @@ use planning::{Observation, Plan, PlanError, Planner, Pose, Scan};
 use vehicle::{Command, PathTracker, Quadrotor, VehicleState};
 use world::{Coverage, Lidar, World};
 
-use crate::sensors::Sensors;
+use crate::sensors::{Sensors, Truth};
 
 use crate::episode::{
     ComputeCharge, EpisodeConfig, EpisodeError, EpisodeSetup, Progress, validate,
@@ -109,7 +109,6 @@ pub struct Episode<'a> {
     mission_s: f64,
     flight_s: f64,
     step: u64,
-    last_gain_mission_s: f64,
     iterations: Vec<IterationRecord>,
     compute: Vec<f64>,
     trajectory: Vec<(f64, Pose)>,
@@ -151,9 +150,11 @@ impl<'a> Episode<'a> {
         let dt = config.physics_step_s;
         let steps_per_scan = (lidar.period_s() / dt).round().max(1.0) as u64;
         let sensors = Sensors {
-            coverage: Coverage::new(world, config.coverage_voxel_m as f32)
-                .with_near_range(config.near_range_m as f32),
-            lidar,
+            truth: Truth::new(
+                Coverage::new(world, config.coverage_voxel_m as f32)
+                    .with_near_range(config.near_range_m as f32),
+            ),
+            lidar: Arc::new(lidar),
             scans: VecDeque::new(),
             scan_index: 0,
             seed: setup.seed,
@@ -161,7 +162,6 @@ impl<'a> Episode<'a> {
             parallel: config.parallel_sensing,
             mapping_s: Vec::new(),
             shadow_mapping_s: Vec::new(),
-            series: Vec::new(),
         };
         let tracker = PathTracker::new(config.mpc.clone(), config.vehicle.clone())?;
         let quad = Quadrotor::new(
@@ -197,7 +197,6 @@ impl<'a> Episode<'a> {
             mission_s: 0.0,
             flight_s: 0.0,
             step: 0,
-            last_gain_mission_s: 0.0,
             iterations: Vec::new(),
             compute: Vec::new(),
             trajectory: Vec::new(),
@@ -225,6 +224,9 @@ impl<'a> Episode<'a> {
     /// The planning stage: hover, observe, call `plan()` and time it, charge the time, record
     /// the iteration, then end the episode (done, planner error, budget) or start the path.
     pub fn plan(&mut self) -> Result<Option<End>, EpisodeError> {
+        // Every sweep's coverage is in before the plan: the iteration records it, and the
+        // planner's time is measured alone on the machine.
+        let explored_volume_m3 = self.sensors.truth.coverage().explored_volume_m3();
         let velocity_m_s = self.quad.state().velocity_m_s;
         self.quad.hover();
         let pose = self.quad.pose();
@@ -296,7 +298,7 @@ impl<'a> Episode<'a> {
             path_length_m: plan.length_m(),
             waypoints: plan.path.len(),
             candidates: plan.candidates.len(),
-            explored_volume_m3: self.sensors.coverage.explored_volume_m3(),
+            explored_volume_m3,
             done: plan.done,
             error: error.as_ref().map(ToString::to_string),
             stats: plan.stats.clone(),
@@ -426,7 +428,7 @@ impl<'a> Episode<'a> {
     /// The sensing stage: one sweep from the current pose into coverage, the planner's
     /// `observe` and the recorder; new volume restarts the stall timer.
     pub fn sense(&mut self) -> Result<(), EpisodeError> {
-        let grew = self.sensors.sweep(
+        self.sensors.sweep(
             self.world,
             self.quad.pose(),
             (self.mission_s, self.flight_s),
@@ -437,18 +439,16 @@ impl<'a> Episode<'a> {
             },
             &mut *self.recorder,
         )?;
-        if grew {
-            self.last_gain_mission_s = self.mission_s;
-        }
         Ok(())
     }
 
-    /// Live numbers for a progress display.
+    /// Live numbers for a progress display (the explored volume may lag by the sweep whose
+    /// coverage is still integrating).
     pub fn progress(&self) -> Progress {
         Progress {
             mission_time_s: self.mission_s,
             budget_s: self.budget_s,
-            explored_volume_m3: self.sensors.coverage.explored_volume_m3(),
+            explored_volume_m3: self.sensors.truth.settled_volume_m3(),
             paths_planned: self.paths_planned,
         }
     }
@@ -481,7 +481,11 @@ impl<'a> Episode<'a> {
         if self.mission_s >= self.budget_s {
             return Some(self.budget_end());
         }
-        if self.mission_s - self.last_gain_mission_s >= self.config.stall_timeout_s {
+        if self
+            .sensors
+            .truth
+            .stalled(self.mission_s, self.config.stall_timeout_s)
+        {
             return Some((
                 Termination::Stall,
                 format!(
@@ -503,12 +507,19 @@ impl<'a> Episode<'a> {
     /// The scoring stage: closes the recorder and computes the result.
     pub fn finish(mut self, (termination, detail): End) -> Result<EpisodeResult, EpisodeError> {
         self.recorder.finish()?;
-        let mut volume_series = std::mem::take(&mut self.sensors.series);
+        let coverage = self.sensors.truth.coverage();
+        let (explored_m3, near_m3) = (
+            coverage.explored_volume_m3(),
+            coverage.explored_near_volume_m3(),
+        );
+        let (interior_m3, coverage_fraction) =
+            (coverage.interior_volume_m3(), coverage.coverage_fraction());
+        let mut volume_series = std::mem::take(&mut self.sensors.truth.series);
         volume_series.push(VolumeSample {
             mission_time_s: self.mission_s,
             flight_time_s: self.flight_s,
-            explored_volume_m3: self.sensors.coverage.explored_volume_m3(),
-            explored_volume_near_m3: Some(self.sensors.coverage.explored_near_volume_m3()),
+            explored_volume_m3: explored_m3,
+            explored_volume_near_m3: Some(near_m3),
         });
         let (rate, rate_flight) = exploration_rates(&volume_series);
         let near_series: Vec<VolumeSample> = volume_series
@@ -521,7 +532,7 @@ impl<'a> Episode<'a> {
         let rate_near = exploration_rates(&near_series).0;
         let wall_s = self.wall_start.elapsed().as_secs_f64();
         let mut scenario = self.scenario;
-        scenario.interior_volume_m3 = self.sensors.coverage.interior_volume_m3();
+        scenario.interior_volume_m3 = interior_m3;
         scenario.mission_budget_s = self.budget_s;
         let mission_s = self.mission_s;
         let shadow = self.extras.shadow.as_ref().map(|s| ShadowSummary {
@@ -541,8 +552,8 @@ impl<'a> Episode<'a> {
             provenance: self.provenance,
             mission_time_s: mission_s,
             flight_time_s: self.flight_s,
-            explored_volume_m3: self.sensors.coverage.explored_volume_m3(),
-            coverage_fraction: self.sensors.coverage.coverage_fraction(),
+            explored_volume_m3: explored_m3,
+            coverage_fraction,
             exploration_rate_m3_s: rate,
             exploration_rate_flight_m3_s: rate_flight,
             exploration_rate_near_m3_s: Some(rate_near),

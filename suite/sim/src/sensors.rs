@@ -2,19 +2,21 @@
 //! planners' `observe`, the recorder, the scan window and the volume series).
 
 use std::collections::VecDeque;
+use std::panic::{self, AssertUnwindSafe};
 use std::sync::Arc;
+use std::sync::mpsc;
 use std::time::Instant;
 
 use planning::{Planner, Pose, Scan};
-use world::{Coverage, Lidar, World};
+use world::{Coverage, Lidar, Ranges, World};
 
 use crate::record::{RecordError, Recorder};
 use crate::result::VolumeSample;
 
 /// The LiDAR with what it feeds: coverage, the planner's scan window, the volume series.
 pub(crate) struct Sensors {
-    pub(crate) lidar: Lidar,
-    pub(crate) coverage: Coverage,
+    pub(crate) lidar: Arc<Lidar>,
+    pub(crate) truth: Truth,
     pub(crate) scans: VecDeque<Arc<Scan>>,
     pub(crate) scan_index: u64,
     pub(crate) seed: u64,
@@ -22,12 +24,12 @@ pub(crate) struct Sensors {
     pub(crate) parallel: bool,
     pub(crate) mapping_s: Vec<f64>,
     pub(crate) shadow_mapping_s: Vec<f64>,
-    pub(crate) series: Vec<VolumeSample>,
 }
 
 impl Sensors {
-    /// One sweep from `pose` at (mission, flight) time: coverage, the planner's (and the
-    /// shadow's) `observe`, the recorder. True if the sweep observed new volume.
+    /// One sweep from `pose` at (mission, flight) time: the planner's (and the shadow's)
+    /// `observe`, the recorder, and coverage ([`Truth::integrate`]: with two threads it is
+    /// still running when this returns).
     pub(crate) fn sweep(
         &mut self,
         world: &World,
@@ -36,44 +38,289 @@ impl Sensors {
         planner: &mut dyn Planner,
         shadow: Option<&mut dyn Planner>,
         recorder: &mut dyn Recorder,
-    ) -> Result<bool, RecordError> {
+    ) -> Result<(), RecordError> {
         let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ self.scan_index;
         self.scan_index += 1;
         let ranges = self.lidar.sweep(world, &pose, noise_seed, self.parallel);
         let scan = Arc::new(self.lidar.scan(&ranges, pose, mission_s));
-        // Ground truth and the planners' maps read the same sweep and nothing of each other:
-        // with two threads, coverage runs beside `observe` (a serial map update, for gb).
-        let (coverage, lidar, parallel) = (&mut self.coverage, &self.lidar, self.parallel);
-        let mut cover = move || {
-            let ends = lidar.ray_ends(&ranges, &pose);
-            coverage.integrate(pose.position_m.as_vec3(), &ends, parallel)
-        };
-        let (mapping_s, shadow_mapping_s) = (&mut self.mapping_s, &mut self.shadow_mapping_s);
-        let observe = || {
+        // The planners' maps read the sweep alone on the machine (their `observe` time is
+        // theirs), and the previous sweep's coverage is in before this one's starts.
+        self.truth.settle();
+        let t = Instant::now();
+        planner.observe(&scan);
+        self.mapping_s.push(t.elapsed().as_secs_f64());
+        if let Some(shadow) = shadow {
             let t = Instant::now();
-            planner.observe(&scan);
-            mapping_s.push(t.elapsed().as_secs_f64());
-            if let Some(shadow) = shadow {
-                let t = Instant::now();
-                shadow.observe(&scan);
-                shadow_mapping_s.push(t.elapsed().as_secs_f64());
-            }
-        };
-        let new = if parallel {
-            rayon::join(cover, observe).0
-        } else {
-            observe();
-            cover()
-        };
+            shadow.observe(&scan);
+            self.shadow_mapping_s.push(t.elapsed().as_secs_f64());
+        }
+        self.truth.integrate(
+            Arc::clone(&self.lidar),
+            ranges,
+            pose,
+            (mission_s, flight_s),
+            self.parallel,
+        );
         recorder.scan(&scan)?;
         self.scans.push_front(scan);
         self.scans.truncate(self.keep);
+        Ok(())
+    }
+}
+
+/// What a background integration sends back: the grid and its newly observed voxels, or the
+/// panic that stopped it.
+type Integrated = std::thread::Result<(Box<Coverage>, u64)>;
+
+/// Ground truth as the episode reads it: coverage, the volume series and the stall clock.
+///
+/// With two threads a sweep's coverage runs on the rayon pool while the episode flies on
+/// (the MPC, the physics, the next sweep's casting), and is settled before anything reads
+/// it: the next sweep, a plan, the score, or a stall the clock of settled sweeps would call.
+/// Every figure is the one integrating in line gives (the grid does not depend on threads).
+pub(crate) struct Truth {
+    /// The grid; `None` while a background integration holds it.
+    coverage: Option<Box<Coverage>>,
+    pending: Option<Pending>,
+    /// Explored volume after each settled sweep.
+    pub(crate) series: Vec<VolumeSample>,
+    /// Mission time of the last settled sweep that observed new volume [s].
+    last_gain_mission_s: f64,
+}
+
+/// A sweep's integration still running: where its figures go when it ends.
+struct Pending {
+    result: mpsc::Receiver<Integrated>,
+    /// Mission and flight time of the sweep [s].
+    at: (f64, f64),
+}
+
+impl Truth {
+    pub(crate) fn new(coverage: Coverage) -> Self {
+        Truth {
+            coverage: Some(Box::new(coverage)),
+            pending: None,
+            series: Vec::new(),
+            last_gain_mission_s: 0.0,
+        }
+    }
+
+    /// Integrates the sweep `ranges` taken from `pose` at (mission, flight) time: on the rayon
+    /// pool when `parallel` (settle it with [`Truth::settle`]), else here and now. Also here
+    /// and now (over the pool when `parallel`) on a thread of the pool itself, whose wait in
+    /// [`Truth::settle`] could hold the very thread the task needs.
+    pub(crate) fn integrate(
+        &mut self,
+        lidar: Arc<Lidar>,
+        ranges: Ranges,
+        pose: Pose,
+        at: (f64, f64),
+        parallel: bool,
+    ) {
+        self.settle();
+        let mut coverage = self.take();
+        let work = move || {
+            let ends = lidar.ray_ends(&ranges, &pose);
+            let new = coverage.integrate(pose.position_m.as_vec3(), &ends, parallel);
+            (coverage, new)
+        };
+        if parallel && rayon::current_thread_index().is_none() {
+            let (send, result) = mpsc::sync_channel(1);
+            rayon::spawn(move || {
+                // The receiver is gone only when the episode is (an error ended it early).
+                let _ = send.send(panic::catch_unwind(AssertUnwindSafe(work)));
+            });
+            self.pending = Some(Pending { result, at });
+        } else {
+            let (coverage, new) = work();
+            self.record(coverage, new, at);
+        }
+    }
+
+    /// Waits for the integration running, if any, and records its figures. A panic in it
+    /// carries on here, as it would have in line.
+    pub(crate) fn settle(&mut self) {
+        let Some(pending) = self.pending.take() else {
+            return;
+        };
+        match pending.result.recv() {
+            Ok(Ok((coverage, new))) => self.record(coverage, new, pending.at),
+            Ok(Err(payload)) => panic::resume_unwind(payload),
+            // `work` is run by the task that owns the sender, so it sends before it drops.
+            Err(mpsc::RecvError) => unreachable!("a coverage task ended without its result"),
+        }
+    }
+
+    fn record(&mut self, coverage: Box<Coverage>, new: u64, (mission_s, flight_s): (f64, f64)) {
+        if new > 0 {
+            self.last_gain_mission_s = mission_s;
+        }
         self.series.push(VolumeSample {
             mission_time_s: mission_s,
             flight_time_s: flight_s,
-            explored_volume_m3: self.coverage.explored_volume_m3(),
-            explored_volume_near_m3: Some(self.coverage.explored_near_volume_m3()),
+            explored_volume_m3: coverage.explored_volume_m3(),
+            explored_volume_near_m3: Some(coverage.explored_near_volume_m3()),
         });
-        Ok(new > 0)
+        self.coverage = Some(coverage);
+    }
+
+    fn take(&mut self) -> Box<Coverage> {
+        match self.coverage.take() {
+            Some(c) => c,
+            None => unreachable!("coverage is held only by the pending integration"),
+        }
+    }
+
+    /// The grid with every sweep so far integrated.
+    pub(crate) fn coverage(&mut self) -> &Coverage {
+        self.settle();
+        match &self.coverage {
+            Some(c) => c,
+            None => unreachable!("settled coverage is here"),
+        }
+    }
+
+    /// Explored volume as of the last settled sweep [m³] (for a live display: it may lag the
+    /// sweep still integrating).
+    pub(crate) fn settled_volume_m3(&self) -> f64 {
+        self.series.last().map_or(0.0, |s| s.explored_volume_m3)
+    }
+
+    /// Has no sweep observed new volume for `timeout_s` of mission up to `mission_s`? Settles
+    /// the running integration only when the settled sweeps alone say so (its sweep may have
+    /// seen something; it can only move the last gain later).
+    pub(crate) fn stalled(&mut self, mission_s: f64, timeout_s: f64) -> bool {
+        if mission_s - self.last_gain_mission_s < timeout_s {
+            return false;
+        }
+        self.settle();
+        mission_s - self.last_gain_mission_s >= timeout_s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use std::path::Path;
+
+    use glam::DVec3;
+    use world::LidarConfig;
+
+    use super::*;
+
+    /// The straight training tube (radius 2 m, 60 m along +x) with a 20 m LiDAR, so that a
+    /// sweep from 10 m further along sees new volume.
+    fn tube() -> (World, Arc<Lidar>) {
+        let file =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/train/straight.yaml");
+        let scenario = scenario::load(&file).unwrap();
+        let world = World::from_scenario(&scenario, &world::RobotBox::default()).unwrap();
+        let lidar = Lidar::new(LidarConfig {
+            max_range_m: 20.0,
+            range_noise_std_m: 0.0,
+            ..LidarConfig::default()
+        })
+        .unwrap();
+        (world, Arc::new(lidar))
+    }
+
+    fn truth(world: &World) -> Truth {
+        Truth::new(Coverage::new(world, 0.2).with_near_range(50.0))
+    }
+
+    fn at(x_m: f64) -> Pose {
+        Pose::new(DVec3::new(x_m, 0.0, 2.0), 0.0)
+    }
+
+    #[test]
+    fn background_integration_gives_the_figures_of_integration_in_line() {
+        let (world, lidar) = tube();
+        let (mut inline, mut background) = (truth(&world), truth(&world));
+        for (i, x_m) in [4.0, 9.0, 9.0, 16.0].into_iter().enumerate() {
+            let ranges = lidar.sweep(&world, &at(x_m), 0, true);
+            let when = (i as f64 * 0.1, i as f64 * 0.1);
+            inline.integrate(Arc::clone(&lidar), ranges.clone(), at(x_m), when, false);
+            background.integrate(Arc::clone(&lidar), ranges, at(x_m), when, true);
+        }
+        let (a, b) = (inline.coverage(), background.coverage());
+        assert!(a.explored_volume_m3() > 0.0);
+        assert_eq!(a.explored_volume_m3(), b.explored_volume_m3());
+        assert_eq!(a.explored_near_volume_m3(), b.explored_near_volume_m3());
+        assert_eq!(a.coverage_fraction(), b.coverage_fraction());
+        assert_eq!(inline.series.len(), 4);
+        assert_eq!(inline.series, background.series);
+        assert_eq!(inline.last_gain_mission_s, background.last_gain_mission_s);
+    }
+
+    #[test]
+    fn episodes_on_the_pool_s_own_threads_integrate_in_line() {
+        let (world, lidar) = tube();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let volume = pool.install(|| {
+            let mut truth = truth(&world);
+            for x_m in [4.0, 14.0] {
+                let ranges = lidar.sweep(&world, &at(x_m), 0, true);
+                truth.integrate(Arc::clone(&lidar), ranges, at(x_m), (0.0, 0.0), true);
+                assert!(
+                    truth.pending.is_none(),
+                    "no task waited for on its own thread"
+                );
+            }
+            truth.coverage().explored_volume_m3()
+        });
+        let mut alone = truth(&world);
+        for x_m in [4.0, 14.0] {
+            let ranges = lidar.sweep(&world, &at(x_m), 0, true);
+            alone.integrate(Arc::clone(&lidar), ranges, at(x_m), (0.0, 0.0), true);
+        }
+        assert_eq!(alone.coverage().explored_volume_m3(), volume);
+    }
+
+    #[test]
+    fn a_stall_waits_for_the_sweep_still_integrating() {
+        let (world, lidar) = tube();
+        let mut truth = truth(&world);
+        let sweep = |x_m| lidar.sweep(&world, &at(x_m), 0, true);
+        truth.integrate(Arc::clone(&lidar), sweep(4.0), at(4.0), (0.0, 0.0), true);
+        truth.settle();
+        // 10 m on, at 10 s: new volume, still integrating when the clock is read at 10.05 s.
+        truth.integrate(
+            Arc::clone(&lidar),
+            sweep(14.0),
+            at(14.0),
+            (10.0, 10.0),
+            true,
+        );
+        assert!(truth.pending.is_some());
+        assert_eq!(
+            truth.last_gain_mission_s, 0.0,
+            "only settled sweeps count yet"
+        );
+        assert!(
+            !truth.stalled(10.05, 5.0),
+            "the 10 s sweep gained: no stall"
+        );
+        assert_eq!(truth.last_gain_mission_s, 10.0);
+        assert!(truth.pending.is_none());
+        // The same sweep again at 12 s gains nothing: the clock runs from 10 s.
+        truth.integrate(
+            Arc::clone(&lidar),
+            sweep(14.0),
+            at(14.0),
+            (12.0, 12.0),
+            true,
+        );
+        assert!(!truth.stalled(14.9, 5.0));
+        assert!(truth.stalled(15.0, 5.0));
+        assert_eq!(truth.last_gain_mission_s, 10.0);
+        assert_eq!(truth.series.len(), 3);
+        assert_eq!(
+            truth.settled_volume_m3(),
+            truth.series[1].explored_volume_m3
+        );
     }
 }

@@ -177,15 +177,33 @@ fn no_new_volume_for_the_stall_timeout_is_a_stall() {
         ..deterministic()
     };
     // Shuttle 0.5 m back and forth where everything is already seen.
-    let r = run(&config, |i, obs| {
-        Ok(line_to(obs, if i % 2 == 0 { 0.5 } else { -0.5 }, 0.0))
-    });
+    let shuttle = |i: usize, obs: &Observation<'_>| {
+        Ok(line_to(
+            obs,
+            if i.is_multiple_of(2) { 0.5 } else { -0.5 },
+            0.0,
+        ))
+    };
+    let r = run(&config, shuttle);
     assert_eq!(r.termination, Termination::Stall);
     assert!(
         r.mission_time_s >= 3.0 && r.mission_time_s < 30.0,
         "{}",
         r.mission_time_s
     );
+    // Coverage integrated beside the flight (two threads) stalls on the same step, with the
+    // same volume after every sweep, as coverage integrated in line.
+    let serial = run(
+        &EpisodeConfig {
+            parallel_sensing: false,
+            ..config
+        },
+        shuttle,
+    );
+    assert_eq!(serial.termination, Termination::Stall);
+    assert_eq!(serial.mission_time_s, r.mission_time_s);
+    assert_eq!(serial.volume_series, r.volume_series);
+    assert_eq!(serial.trajectory_hash, r.trajectory_hash);
 }
 
 #[test]
@@ -239,6 +257,14 @@ fn equal_inputs_give_equal_trajectories_with_or_without_parallel_sensing() {
     let c = run(&serial, two_legs_then_done);
     assert_eq!(a.trajectory_hash, c.trajectory_hash);
     assert_eq!(a.explored_volume_m3, c.explored_volume_m3);
+    assert_eq!(a.volume_series, c.volume_series);
+    let volumes = |r: &EpisodeResult| -> Vec<f64> {
+        r.iterations
+            .iter()
+            .map(|it| it.explored_volume_m3)
+            .collect()
+    };
+    assert_eq!(volumes(&a), volumes(&c));
     // A different path is a different hash.
     let d = run(&deterministic(), |i, obs| {
         Ok(if i < 2 {
