@@ -22,7 +22,7 @@ use std::sync::OnceLock;
 
 use ort::session::Session;
 use ort::session::builder::GraphOptimizationLevel;
-use ort::value::{TensorElementType, TensorRef};
+use ort::value::{Tensor, TensorElementType};
 
 use crate::labels::OCTANTS;
 use crate::model_info::{TensorInfo, tensor_info};
@@ -245,6 +245,9 @@ fn install_onnxruntime(path: &Path) -> Result<(), String> {
 /// A loaded policy network.
 pub struct OnnxPolicy {
     session: Session,
+    /// The input tensor, made once: each call writes the window into the engine's own buffer
+    /// (tract would otherwise copy a fresh view into a new tensor per call).
+    input: Tensor<f32>,
     path: PathBuf,
     backend: Backend,
     heads: Heads,
@@ -317,8 +320,11 @@ impl OnnxPolicy {
             .commit_from_memory(bytes)
             .map_err(|e| load_err(&e))?;
         check_contract(&session, path, pruned)?;
+        let input = Tensor::from_array((INPUT_SHAPE, vec![0.0f32; INPUT_LEN].into_boxed_slice()))
+            .map_err(|e| load_err(&e))?;
         Ok(OnnxPolicy {
             session,
+            input,
             path: path.to_path_buf(),
             backend,
             heads,
@@ -349,10 +355,14 @@ impl OnnxPolicy {
             return Err(ModelError::InputLength { found: input.len() });
         }
         let infer_err = |e: ort::Error| ModelError::Inference(e.to_string());
-        let tensor = TensorRef::from_array_view((INPUT_SHAPE, input)).map_err(infer_err)?;
+        let (_, buffer) = self
+            .input
+            .try_extract_tensor_mut::<f32>()
+            .map_err(infer_err)?;
+        buffer.copy_from_slice(input);
         let outputs = self
             .session
-            .run(ort::inputs![INPUT_NAME => tensor])
+            .run(ort::inputs![INPUT_NAME => &self.input])
             .map_err(infer_err)?;
         let get = |i: usize| -> Result<&[f32], ModelError> {
             let (_, data) = outputs[OUTPUT_NAMES[i]]
