@@ -83,28 +83,12 @@ fn window_and_choice(c: &mut Criterion) {
     let offsets = [[0.05f32, -0.02]; 8];
     // As the policy sees it: the newest scan at the current pose, the two older ones moved.
     let mut out = vec![0f32; 3 * 16 * 90];
-    let mut once = || {
-        window.stack_into(black_box(&current), &mut out);
-        choose(black_box(&scores), black_box(&offsets), 0.0, 0.5).unwrap()
-    };
-    // One thread (the images one after the other, timed inside a one-thread pool), then over
-    // the global pool (two threads here: the images side by side, as in an episode).
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
     c.bench_function("window3_stack_and_choice", |b| {
-        b.iter_custom(|iters| {
-            one.install(|| {
-                let t = std::time::Instant::now();
-                for _ in 0..iters {
-                    black_box(once());
-                }
-                t.elapsed()
-            })
+        b.iter(|| {
+            window.stack_into(black_box(&current), &mut out);
+            choose(black_box(&scores), black_box(&offsets), 0.0, 0.5).unwrap()
         })
     });
-    c.bench_function("window3_stack_and_choice_2threads", |b| b.iter(&mut once));
 }
 
 criterion_group!(benches, projection, window_and_choice);

@@ -26,9 +26,7 @@
 //! (about 1 ns per point on the 2-core development VM). A scan with a return on every ray, in
 //! ray order (the simulator's underground), skips the scatter on the by-ray path: the table cuts
 //! the rays into runs of laser groups that share their cells, and a vectorised minimum per
-//! channel over each run replaces it (module `ray_table`). The window projects its images
-//! over rayon's threads, each into its own buffers (the same images on any thread count).
-//! Figures: BENCHMARKS.md.
+//! channel over each run replaces it (module `ray_table`). Figures: BENCHMARKS.md.
 
 use std::collections::VecDeque;
 use std::f64::consts::{PI, TAU};
@@ -36,7 +34,6 @@ use std::sync::Arc;
 
 use glam::Vec3;
 use planning::{Pose, Scan, wrap_angle};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::fast_atan::{atan_unit_pair, unfold};
@@ -697,8 +694,7 @@ pub struct Window {
     scans: VecDeque<Arc<Scan>>,
     /// The cells of the rays of the sensor last seen (built once per sensor).
     table: Option<RayTable>,
-    /// One per image of the window (they are projected side by side).
-    scratch: [Scratch; WINDOW_LEN],
+    scratch: Scratch,
 }
 
 impl Window {
@@ -708,7 +704,7 @@ impl Window {
             projector: Projector::new(cfg)?,
             scans: VecDeque::with_capacity(WINDOW_LEN + 1),
             table: None,
-            scratch: Default::default(),
+            scratch: Scratch::default(),
         })
     }
 
@@ -780,16 +776,18 @@ impl Window {
             let dirs = Arc::clone(&rays.directions_body);
             self.table = Some(RayTable::new(dirs, &self.projector.cfg));
         }
-        // The images are independent: over rayon's threads (the newest, binned by ray, is
-        // about a third of an older one's binning by angle), each into its own buffers.
-        let (projector, scans, table) = (&self.projector, &self.scans, self.table.as_ref());
-        out.par_chunks_exact_mut(plane)
-            .zip(self.scratch.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (slot, scratch))| match scans.get(i) {
-                Some(scan) => projector.project_into(scan, current, table, scratch, slot),
+        for (i, slot) in out.chunks_exact_mut(plane).enumerate() {
+            match self.scans.get(i) {
+                Some(scan) => self.projector.project_into(
+                    scan,
+                    current,
+                    self.table.as_ref(),
+                    &mut self.scratch,
+                    slot,
+                ),
                 None => slot.fill(1.0),
-            });
+            }
+        }
     }
 }
 
@@ -1132,48 +1130,6 @@ mod tests {
         w.push(Arc::new(scan_of(&other, pose, |i| ranges[i])));
         w.stack(&pose);
         assert!(w.table.as_ref().is_some_and(|t| t.is_for(&other)));
-    }
-
-    #[test]
-    fn the_window_s_images_are_the_same_on_one_thread_or_two() {
-        let rays = vlp16();
-        let poses = [
-            Pose::new(DVec3::new(3.0, -2.0, 1.0), 0.4),
-            Pose::new(DVec3::new(3.2, -1.9, 1.0), 0.45),
-            Pose::new(DVec3::new(3.4, -1.8, 1.1), 0.5),
-        ];
-        let current = Pose::new(DVec3::new(3.5, -1.7, 1.1), 0.52);
-        let one = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap();
-        let two = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
-        let mut w = Window::new(cfg()).unwrap();
-        let mut reference = Vec::new();
-        for (i, pose) in poses.iter().enumerate() {
-            let ranges = test_ranges(rays.len(), 0.1, 0x2545_f491_4f6c_dd1d + i as u64);
-            let scan = Arc::new(scan_of(&rays, *pose, |k| ranges[k]));
-            reference.insert(
-                0,
-                Projector::new(cfg()).unwrap().project_scan(&scan, &current),
-            );
-            w.push(scan);
-            // One and two scans leave empty slots; three fill the window.
-            let mut a = vec![0.0; WINDOW_LEN * 16 * 90];
-            let mut b = vec![0.5; WINDOW_LEN * 16 * 90];
-            one.install(|| w.stack_into(&current, &mut a));
-            two.install(|| w.stack_into(&current, &mut b));
-            assert!(a == b, "{} scans", i + 1);
-            for (k, plane) in a.chunks_exact(16 * 90).enumerate() {
-                match reference.get(k) {
-                    Some(image) => assert!(plane == image.as_slice(), "slot {k} of {}", i + 1),
-                    None => assert!(plane.iter().all(|&v| v == 1.0), "empty slot {k}"),
-                }
-            }
-        }
     }
 
     #[test]

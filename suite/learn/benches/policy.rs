@@ -62,24 +62,7 @@ fn policy(c: &mut Criterion) {
         velocity_m_s: DVec3::ZERO,
         scans: &scans,
     };
-    // One thread (the window's images one after the other), then over the global pool (two
-    // threads here: the images side by side, as in an episode).
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
     c.bench_function(&format!("lb_iteration/{label}/t-junction"), |b| {
-        b.iter_custom(|iters| {
-            one.install(|| {
-                let t = std::time::Instant::now();
-                for _ in 0..iters {
-                    black_box(planner.plan(black_box(&obs)).unwrap());
-                }
-                t.elapsed()
-            })
-        })
-    });
-    c.bench_function(&format!("lb_iteration_2threads/{label}/t-junction"), |b| {
         b.iter(|| planner.plan(black_box(&obs)).unwrap())
     });
 
