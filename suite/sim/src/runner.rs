@@ -428,7 +428,7 @@ impl<'a> Episode<'a> {
     /// The sensing stage: one sweep from the current pose into coverage, the planner's
     /// `observe` and the recorder; new volume restarts the stall timer.
     pub fn sense(&mut self) -> Result<(), EpisodeError> {
-        self.sensors.sweep(
+        Ok(self.sensors.sweep(
             self.world,
             self.quad.pose(),
             (self.mission_s, self.flight_s),
@@ -438,8 +438,7 @@ impl<'a> Episode<'a> {
                 None => None,
             },
             &mut *self.recorder,
-        )?;
-        Ok(())
+        )?)
     }
 
     /// Live numbers for a progress display (the explored volume may lag by the sweep whose

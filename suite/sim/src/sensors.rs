@@ -79,27 +79,27 @@ type Integrated = std::thread::Result<(Box<Coverage>, u64)>;
 /// it: the next sweep, a plan, the score, or a stall the clock of settled sweeps would call.
 /// Every figure is the one integrating in line gives (the grid does not depend on threads).
 pub(crate) struct Truth {
-    /// The grid; `None` while a background integration holds it.
-    coverage: Option<Box<Coverage>>,
-    pending: Option<Pending>,
+    grid: Grid,
     /// Explored volume after each settled sweep.
     pub(crate) series: Vec<VolumeSample>,
     /// Mission time of the last settled sweep that observed new volume [s].
     last_gain_mission_s: f64,
 }
 
-/// A sweep's integration still running: where its figures go when it ends.
-struct Pending {
-    result: mpsc::Receiver<Integrated>,
-    /// Mission and flight time of the sweep [s].
-    at: (f64, f64),
+/// Where the grid is: here, or with a sweep's integration still running.
+enum Grid {
+    Here(Box<Coverage>),
+    Integrating {
+        result: mpsc::Receiver<Integrated>,
+        /// Mission and flight time of the sweep [s].
+        at: (f64, f64),
+    },
 }
 
 impl Truth {
     pub(crate) fn new(coverage: Coverage) -> Self {
         Truth {
-            coverage: Some(Box::new(coverage)),
-            pending: None,
+            grid: Grid::Here(Box::new(coverage)),
             series: Vec::new(),
             last_gain_mission_s: 0.0,
         }
@@ -117,66 +117,74 @@ impl Truth {
         at: (f64, f64),
         parallel: bool,
     ) {
-        self.settle();
-        let mut coverage = self.take();
-        let work = move || {
-            let ends = lidar.ray_ends(&ranges, &pose);
-            let new = coverage.integrate(pose.position_m.as_vec3(), &ends, parallel);
-            (coverage, new)
-        };
-        if parallel && rayon::current_thread_index().is_none() {
-            let (send, result) = mpsc::sync_channel(1);
-            rayon::spawn(move || {
-                // The receiver is gone only when the episode is (an error ended it early).
-                let _ = send.send(panic::catch_unwind(AssertUnwindSafe(work)));
-            });
-            self.pending = Some(Pending { result, at });
-        } else {
-            let (coverage, new) = work();
-            self.record(coverage, new, at);
+        let origin = pose.position_m.as_vec3();
+        if !(parallel && rayon::current_thread_index().is_none()) {
+            let coverage = self.coverage_mut();
+            let new = coverage.integrate(origin, &lidar.ray_ends(&ranges, &pose), parallel);
+            self.record(new, at);
+            return;
         }
+        self.settle();
+        let (send, result) = mpsc::sync_channel(1);
+        let Grid::Here(mut coverage) =
+            std::mem::replace(&mut self.grid, Grid::Integrating { result, at })
+        else {
+            unreachable!("a settled grid is here")
+        };
+        rayon::spawn(move || {
+            let work = AssertUnwindSafe(|| {
+                let new = coverage.integrate(origin, &lidar.ray_ends(&ranges, &pose), true);
+                (coverage, new)
+            });
+            // The receiver is gone only when the episode is (an error ended it early).
+            let _ = send.send(panic::catch_unwind(work));
+        });
     }
 
     /// Waits for the integration running, if any, and records its figures. A panic in it
     /// carries on here, as it would have in line.
     pub(crate) fn settle(&mut self) {
-        let Some(pending) = self.pending.take() else {
+        let Grid::Integrating { result, at } = &self.grid else {
             return;
         };
-        match pending.result.recv() {
-            Ok(Ok((coverage, new))) => self.record(coverage, new, pending.at),
+        let at = *at;
+        match result.recv() {
+            Ok(Ok((coverage, new))) => {
+                self.grid = Grid::Here(coverage);
+                self.record(new, at);
+            }
             Ok(Err(payload)) => panic::resume_unwind(payload),
-            // `work` is run by the task that owns the sender, so it sends before it drops.
+            // The task owns the sender and sends before it drops it.
             Err(mpsc::RecvError) => unreachable!("a coverage task ended without its result"),
         }
     }
 
-    fn record(&mut self, coverage: Box<Coverage>, new: u64, (mission_s, flight_s): (f64, f64)) {
+    /// Records the sweep at (mission, flight) time that observed `new` voxels, once its
+    /// integration is in the grid here.
+    fn record(&mut self, new: u64, (mission_s, flight_s): (f64, f64)) {
         if new > 0 {
             self.last_gain_mission_s = mission_s;
         }
-        self.series.push(VolumeSample {
+        let coverage = self.coverage();
+        let sample = VolumeSample {
             mission_time_s: mission_s,
             flight_time_s: flight_s,
             explored_volume_m3: coverage.explored_volume_m3(),
             explored_volume_near_m3: Some(coverage.explored_near_volume_m3()),
-        });
-        self.coverage = Some(coverage);
-    }
-
-    fn take(&mut self) -> Box<Coverage> {
-        match self.coverage.take() {
-            Some(c) => c,
-            None => unreachable!("coverage is held only by the pending integration"),
-        }
+        };
+        self.series.push(sample);
     }
 
     /// The grid with every sweep so far integrated.
     pub(crate) fn coverage(&mut self) -> &Coverage {
+        self.coverage_mut()
+    }
+
+    fn coverage_mut(&mut self) -> &mut Coverage {
         self.settle();
-        match &self.coverage {
-            Some(c) => c,
-            None => unreachable!("settled coverage is here"),
+        match &mut self.grid {
+            Grid::Here(c) => c,
+            Grid::Integrating { .. } => unreachable!("a settled grid is here"),
         }
     }
 
@@ -225,6 +233,10 @@ mod tests {
         (world, Arc::new(lidar))
     }
 
+    fn integrating(truth: &Truth) -> bool {
+        matches!(truth.grid, Grid::Integrating { .. })
+    }
+
     fn truth(world: &World) -> Truth {
         Truth::new(Coverage::new(world, 0.2).with_near_range(50.0))
     }
@@ -265,10 +277,7 @@ mod tests {
             for x_m in [4.0, 14.0] {
                 let ranges = lidar.sweep(&world, &at(x_m), 0, true);
                 truth.integrate(Arc::clone(&lidar), ranges, at(x_m), (0.0, 0.0), true);
-                assert!(
-                    truth.pending.is_none(),
-                    "no task waited for on its own thread"
-                );
+                assert!(!integrating(&truth), "no task waited for on its own thread");
             }
             truth.coverage().explored_volume_m3()
         });
@@ -295,7 +304,7 @@ mod tests {
             (10.0, 10.0),
             true,
         );
-        assert!(truth.pending.is_some());
+        assert!(integrating(&truth));
         assert_eq!(
             truth.last_gain_mission_s, 0.0,
             "only settled sweeps count yet"
@@ -305,7 +314,7 @@ mod tests {
             "the 10 s sweep gained: no stall"
         );
         assert_eq!(truth.last_gain_mission_s, 10.0);
-        assert!(truth.pending.is_none());
+        assert!(!integrating(&truth));
         // The same sweep again at 12 s gains nothing: the clock runs from 10 s.
         truth.integrate(
             Arc::clone(&lidar),
