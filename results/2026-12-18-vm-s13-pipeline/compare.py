@@ -1,7 +1,7 @@
-"""Session 13's pipelined coverage (7715ea2, here at 9f7b091) in episodes, release, --jobs 1,
+"""Session 13's pipelined coverage (7715ea2, here at cc1bcb0) in episodes, release, --jobs 1,
 compute charged as measured.
 
-gap on the T, seeds 1-5, the binary of ec076f9 (before) and of 9f7b091 (after) run one after
+gap on the T, seeds 1-5, the binary of ec076f9 (before) and of cc1bcb0 (after) run one after
 the other per seed: real-time factor per seed and the trajectory hash with its e_r.
 gb over the eval square, T and mine, seeds 1-5, against session 12's final sweep at 88fcc66
 (results/2026-12-18-vm-s12-final-sweep/exact, the same gb code): N_c, e_r, real-time factor,
@@ -26,14 +26,14 @@ def runs(folder):
 
 print("gap on the T, charged as measured (mission time includes the measured plan time)")
 print()
-print("| seed | real time ec076f9 | real time 9f7b091 | ratio | e_r ec076f9 | e_r 9f7b091 | N_c ec076f9 | N_c 9f7b091 |")
+print("| seed | real time ec076f9 | real time cc1bcb0 | ratio | e_r ec076f9 | e_r cc1bcb0 | N_c ec076f9 | N_c cc1bcb0 |")
 print("|---|---|---|---|---|---|---|---|")
-rtf = {"ec076f9": [], "9f7b091": []}
+rtf = {"ec076f9": [], "cc1bcb0": []}
 for seed in range(1, 6):
     e = {c: json.load(open(here / "gap-t" / c / f"seed{seed}" / "episode.json")) for c in rtf}
     for c in rtf:
         rtf[c].append(e[c]["realtime_factor"])
-    a, b = e["ec076f9"], e["9f7b091"]
+    a, b = e["ec076f9"], e["cc1bcb0"]
     print(f"| {seed} | {a['realtime_factor']:.1f}x | {b['realtime_factor']:.1f}x | {b['realtime_factor'] / a['realtime_factor']:.3f} "
           f"| {a['exploration_rate_m3_s']:.3f} | {b['exploration_rate_m3_s']:.3f} | {a['paths_planned']} | {b['paths_planned']} |")
 for c, v in rtf.items():
@@ -69,16 +69,16 @@ for world in ["square-circuit", "t-junction", "mine"]:
           f"| {min(f):.1f} / {statistics.mean(f):.1f} / {max(f):.1f} | {min(g):.1f} / {statistics.mean(g):.1f} / {max(g):.1f} |")
 
 print()
-print("gb on the T and the square, the binaries of ec076f9 and 9f7b091 one after the other per seed (same hour)")
+print("gb on the T and the square, the binaries of ec076f9 and cc1bcb0 one after the other per seed (same hour)")
 print()
-print("| world | seed | N_c ec076f9 | N_c 9f7b091 | e_r ec076f9 | e_r 9f7b091 | real time ec076f9 | real time 9f7b091 | ratio |")
+print("| world | seed | N_c ec076f9 | N_c cc1bcb0 | e_r ec076f9 | e_r cc1bcb0 | real time ec076f9 | real time cc1bcb0 | ratio |")
 print("|---|---|---|---|---|---|---|---|---|")
 pairs = here / "gb-pairs"
 for world in ["t-junction", "square-circuit"]:
     ratios = []
     for seed in range(1, 6):
         a = json.load(open(pairs / "ec076f9" / f"{world}-seed{seed}" / "episode.json"))
-        b = json.load(open(pairs / "9f7b091" / f"{world}-seed{seed}" / "episode.json"))
+        b = json.load(open(pairs / "cc1bcb0" / f"{world}-seed{seed}" / "episode.json"))
         ratios.append(b["realtime_factor"] / a["realtime_factor"])
         print(f"| {world} | {seed} | {a['paths_planned']} | {b['paths_planned']} | {a['exploration_rate_m3_s']:.3f} "
               f"| {b['exploration_rate_m3_s']:.3f} | {a['realtime_factor']:.1f}x | {b['realtime_factor']:.1f}x | {ratios[-1]:.3f} |")
