@@ -83,3 +83,37 @@ for world in ["t-junction", "square-circuit"]:
         print(f"| {world} | {seed} | {a['paths_planned']} | {b['paths_planned']} | {a['exploration_rate_m3_s']:.3f} "
               f"| {b['exploration_rate_m3_s']:.3f} | {a['realtime_factor']:.1f}x | {b['realtime_factor']:.1f}x | {ratios[-1]:.3f} |")
     print(f"| {world} | ratio min / mean / max | | | | | | | {min(ratios):.3f} / {statistics.mean(ratios):.3f} / {max(ratios):.3f} |")
+
+final = here / "final"
+if (final / "gb-exact" / "runs.csv").exists():
+    print()
+    print("At 591ec3d (Truth's state as one enum), release, --jobs 1, charged as measured, 18:40 UTC on:")
+    print("gap on the T and gb over the eval runs, seeds 1-5, against cc1bcb0's runs above")
+    print()
+    print("| world | planner | runs | N_c min/mean/max | N_c equal to cc1bcb0's | e_r min/mean/max | t_c median / p95 pooled [ms] | real time min/mean/max |")
+    print("|---|---|---|---|---|---|---|---|")
+    g = [json.load(open(final / "gap-t" / f"seed{s}" / "episode.json")) for s in range(1, 6)]
+    g0 = [json.load(open(here / "gap-t" / "cc1bcb0" / f"seed{s}" / "episode.json")) for s in range(1, 6)]
+    tc = [it["compute_time_s"] for e in g for it in e["iterations"]]
+    nc = [e["paths_planned"] for e in g]
+    er = [e["exploration_rate_m3_s"] for e in g]
+    f = [e["realtime_factor"] for e in g]
+    same = sum(a["paths_planned"] == b["paths_planned"] for a, b in zip(g, g0))
+    print(f"| t-junction | gap | 5 | {min(nc)} / {statistics.mean(nc):.1f} / {max(nc)} | {same} of 5 "
+          f"| {min(er):.3f} / {statistics.mean(er):.3f} / {max(er):.3f} | {1e3 * statistics.median(tc):.1f} / {1e3 * pct(tc, 0.95):.1f} "
+          f"| {min(f):.1f} / {statistics.mean(f):.1f} / {max(f):.1f} |")
+    new, old = runs(final / "gb-exact"), runs(here / "gb-exact")
+    for world in ["square-circuit", "t-junction", "mine"]:
+        ks = [k for k in sorted(new) if k[0] == world]
+        rs = [new[k] for k in ks]
+        tc = []
+        for r in rs:
+            e = json.load(open(final / "gb-exact" / f"{world}-seed{r['seed']}" / "episode.json"))
+            tc += [it["compute_time_s"] for it in e["iterations"]]
+        nc = [int(r["paths_planned"]) for r in rs]
+        er = [float(r["exploration_rate_m3_s"]) for r in rs]
+        f = [rt(r) for r in rs]
+        same = sum(new[k]["paths_planned"] == old[k]["paths_planned"] for k in ks)
+        print(f"| {world} | gb | {len(rs)} | {min(nc)} / {statistics.mean(nc):.1f} / {max(nc)} | {same} of {len(rs)} "
+              f"| {min(er):.2f} / {statistics.mean(er):.2f} / {max(er):.2f} | {1e3 * statistics.median(tc):.1f} / {1e3 * pct(tc, 0.95):.1f} "
+              f"| {min(f):.1f} / {statistics.mean(f):.1f} / {max(f):.1f} |")
