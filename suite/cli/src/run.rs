@@ -238,6 +238,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     write_results(&out, &result, args)?;
     println!("{}", summary_line(&result, &out));
+    println!("{}", stage_line(&result));
     if result.termination == sim::Termination::Interrupted {
         return Err(crate::Interrupted(format!(
             "the episode so far is written whole to {}",
@@ -518,6 +519,36 @@ pub fn summary_line(r: &EpisodeResult, out: &Path) -> String {
     )
 }
 
+/// Where the run's wall time went: each stage's share of the episode's wall time, and the
+/// coverage the rayon pool integrated beside them.
+pub fn stage_line(r: &EpisodeResult) -> String {
+    let w = &r.wall_by_stage_s;
+    let share = |s: f64| {
+        if r.wall_time_s > 0.0 {
+            100.0 * s / r.wall_time_s
+        } else {
+            0.0
+        }
+    };
+    let stages: Vec<String> = w
+        .stages()
+        .iter()
+        .map(|(name, s)| format!("{name} {s:.2} s ({:.0}%)", share(*s)))
+        .collect();
+    let mut line = format!(
+        "wall time {:.2} s by stage: {}",
+        r.wall_time_s,
+        stages.join(", ")
+    );
+    if w.coverage_background_s > 0.0 {
+        line.push_str(&format!(
+            "; coverage on the thread pool beside them {:.2} s",
+            w.coverage_background_s
+        ));
+    }
+    line
+}
+
 /// Writes `bytes` to `path` atomically (a temporary file in the same folder, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let dir = path
@@ -541,7 +572,7 @@ fn write_results(out: &Path, r: &EpisodeResult, args: &RunArgs) -> anyhow::Resul
     write_atomic(&out.join("episode.json"), &json)?;
     let command: Vec<String> = std::env::args().collect();
     let readme = format!(
-        "# {} / {} / seed {}\n\nCommand: `{}`\n\n- commit: {}\n- machine: {} ({}, {} threads, {})\n- started: {}\n- scenario file: {} (blake3 {})\n- MCAP log: {}\n\n{}\n",
+        "# {} / {} / seed {}\n\nCommand: `{}`\n\n- commit: {}\n- machine: {} ({}, {} threads, {})\n- started: {}\n- scenario file: {} (blake3 {})\n- MCAP log: {}\n\n{}\n\n{}\n",
         r.scenario.name,
         r.planner,
         r.seed,
@@ -558,6 +589,7 @@ fn write_results(out: &Path, r: &EpisodeResult, args: &RunArgs) -> anyhow::Resul
             .as_ref()
             .map_or("none".to_string(), |p| p.display().to_string()),
         summary_line(r, out),
+        stage_line(r),
     );
     write_atomic(&out.join("README.md"), readme.as_bytes())
 }

@@ -56,6 +56,10 @@ fn gap_in_the_t_world_explores_without_collision_and_logs() {
     ]);
     let line = String::from_utf8_lossy(&o.stdout);
     assert!(line.contains("t-junction gap seed 1"), "summary: {line}");
+    assert!(
+        line.contains("wall time") && line.contains("by stage: sensing"),
+        "summary: {line}"
+    );
     let e = episode(&out);
     for key in [
         "scenario",
@@ -78,6 +82,15 @@ fn gap_in_the_t_world_explores_without_collision_and_logs() {
     }
     for key in ["median", "mean", "p95"] {
         assert!(e["compute_time_s"][key].is_f64(), "compute_time_s.{key}");
+    }
+    for key in [
+        "sensing_s",
+        "coverage_s",
+        "mapping_s",
+        "physics_s",
+        "other_s",
+    ] {
+        assert!(e["wall_by_stage_s"][key].is_f64(), "wall_by_stage_s.{key}");
     }
     assert_eq!(
         e["collisions"], 0,

@@ -179,6 +179,25 @@ fn reproduce_resumes_shards_merge_and_the_report_holds_the_results() {
             "{stem}.svg"
         );
     }
+    // Each run's wall time by stage: shares of its own wall time that add up to 100%.
+    let stages = report
+        .split("## Where the wall time went")
+        .nth(1)
+        .expect("no wall-time section");
+    for id in ["straight-gap-seed1", "straight-lb-seed2"] {
+        let row = stages
+            .lines()
+            .find(|l| l.starts_with(&format!("| {id} | ")))
+            .unwrap_or_else(|| panic!("no wall-time row for {id} in\n{stages}"));
+        let shares: Vec<f64> = row
+            .split('|')
+            .filter_map(|c| c.trim().strip_suffix('%'))
+            .map(|c| c.parse().unwrap())
+            .collect();
+        assert_eq!(shares.len(), 8, "{row}");
+        let total: f64 = shares.iter().sum();
+        assert!((total - 100.0).abs() <= 4.0, "{row}");
+    }
     // The LB runs flew with the GB shadow: Fig. 4 has their iterations.
     assert!(report.contains("| straight | "), "{report}");
     let fig4_rows = report

@@ -124,6 +124,58 @@ pub struct ShadowRecord {
     pub took_over: bool,
 }
 
+/// Where an episode's wall time went, by stage of the loop [s] (the episode thread's clock:
+/// the named stages and `other_s` add up to `wall_time_s`).
+///
+/// With two threads a sweep's ground-truth coverage runs on the rayon pool beside the flight:
+/// `coverage_s` is then only the episode's wait for it, and `coverage_background_s` the pool's
+/// own time on it (overlapped with the stages, so not part of the sum).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StageWall {
+    /// Casting the LiDAR sweeps and making their scans [s].
+    pub sensing_s: f64,
+    /// Ground-truth coverage on the episode's thread: integrating a sweep in line, or waiting
+    /// for one integrating in the background [s].
+    pub coverage_s: f64,
+    /// The planners' `observe` (map updates), the shadow's included [s].
+    pub mapping_s: f64,
+    /// The planners' `plan()` calls, the shadow's included [s].
+    pub planning_s: f64,
+    /// Path tracking: MPC solves and path hand-overs [s].
+    pub tracking_s: f64,
+    /// Physics steps with their collision checks and trajectory hashing [s].
+    pub physics_s: f64,
+    /// The recorder (MCAP log, live view): world, poses, scans, plans [s].
+    pub logging_s: f64,
+    /// The rest: setup, the loop itself, limits, progress display, scoring [s].
+    pub other_s: f64,
+    /// The rayon pool's time integrating coverage in the background, beside the stages
+    /// above (0 when coverage runs in line) [s].
+    pub coverage_background_s: f64,
+}
+
+impl StageWall {
+    /// The named stages and `other_s`, as (name, seconds), in the loop's order.
+    pub fn stages(&self) -> [(&'static str, f64); 8] {
+        [
+            ("sensing", self.sensing_s),
+            ("coverage", self.coverage_s),
+            ("mapping", self.mapping_s),
+            ("planning", self.planning_s),
+            ("tracking", self.tracking_s),
+            ("physics", self.physics_s),
+            ("logging", self.logging_s),
+            ("other", self.other_s),
+        ]
+    }
+
+    /// The named stages' sum (everything but `other_s` and the background) [s].
+    pub fn named_s(&self) -> f64 {
+        self.stages()[..7].iter().map(|(_, s)| s).sum()
+    }
+}
+
 /// The shadow planner over an episode.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShadowSummary {
@@ -292,6 +344,9 @@ pub struct EpisodeResult {
     pub wall_time_s: f64,
     /// Mission seconds simulated per wall second.
     pub realtime_factor: f64,
+    /// Where the wall time went, by stage; absent (all zero) in results of earlier builds.
+    #[serde(default)]
+    pub wall_by_stage_s: StageWall,
     /// One record per `plan()` call.
     pub iterations: Vec<IterationRecord>,
     /// Explored volume over time.

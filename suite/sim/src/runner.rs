@@ -21,7 +21,7 @@ use crate::episode::{
 use crate::record::Recorder;
 use crate::result::{
     EpisodeResult, IterationRecord, Provenance, ScenarioInfo, ShadowRecord, ShadowSummary,
-    Termination, TimeStats, VolumeSample, exploration_rates,
+    StageWall, Termination, TimeStats, VolumeSample, exploration_rates,
 };
 use crate::shadow::{Extras, Flown, IterationView, path_direction, path_is_clear};
 
@@ -98,6 +98,8 @@ pub struct Episode<'a> {
     model_hash: Option<String>,
     seed: u64,
     wall_start: Instant,
+    /// The episode thread's wall time by stage so far (coverage's is in `sensors.truth`).
+    wall: StageWall,
     sensors: Sensors,
     tracker: PathTracker,
     quad: Quadrotor,
@@ -186,6 +188,7 @@ impl<'a> Episode<'a> {
             model_hash: setup.model_hash,
             seed: setup.seed,
             wall_start,
+            wall: StageWall::default(),
             sensors,
             tracker,
             quad,
@@ -211,7 +214,9 @@ impl<'a> Episode<'a> {
         if let Some(shadow) = episode.extras.shadow.as_mut() {
             shadow.planner.reset();
         }
+        let t = Instant::now();
         episode.recorder.world(world.surface())?;
+        episode.wall.logging_s += t.elapsed().as_secs_f64();
         episode.sense()?;
         Ok(episode)
     }
@@ -241,6 +246,7 @@ impl<'a> Episode<'a> {
         let outcome = self.planner.plan(&obs);
         let took_s = t.elapsed().as_secs_f64();
         self.compute.push(took_s);
+        self.wall.planning_s += took_s;
         let charged = match self.config.compute_charge {
             ComputeCharge::Measured => took_s,
             ComputeCharge::None => 0.0,
@@ -261,6 +267,7 @@ impl<'a> Episode<'a> {
         let mut flown = Flown::Planner;
         if let Some((out, took, take_over)) = shadow {
             self.shadow_compute.push(took);
+            self.wall.planning_s += took;
             let (splan, serror) = match out {
                 Ok(p) => (p, None),
                 Err(e) => (Plan::default(), Some(e)),
@@ -322,12 +329,14 @@ impl<'a> Episode<'a> {
             hash_pose(&mut self.hasher, &Pose::new(w.position_m, w.yaw_rad));
         }
         self.mission_s += charged;
+        let t = Instant::now();
         self.recorder.plan(self.mission_s, &plan)?;
         if self.recorder.wants_debug()
             && let Some(view) = self.planner.debug_view()
         {
             self.recorder.debug_view(self.mission_s, &view)?;
         }
+        self.wall.logging_s += t.elapsed().as_secs_f64();
         let who = if flown == Flown::Shadow {
             "the shadow planner (taking over)"
         } else {
@@ -361,7 +370,9 @@ impl<'a> Episode<'a> {
             return Ok(Some(self.budget_end()));
         }
         self.paths_planned += 1;
+        let t = Instant::now();
         self.tracker.set_path(&plan.path, self.quad.state());
+        self.wall.tracking_s += t.elapsed().as_secs_f64();
         self.path_started_flight_s = self.flight_s;
         self.path_flown_m = 0.0;
         let nominal = plan.length_m() / self.config.mpc.cruise_speed_m_s;
@@ -377,10 +388,13 @@ impl<'a> Episode<'a> {
     /// The tracking stage: a new MPC command every `1 / mpc_rate_hz` (held in between).
     pub fn track(&mut self) -> Option<End> {
         if self.step.is_multiple_of(self.steps_per_mpc) || self.command.is_none() {
-            match self.tracker.command(
+            let t = Instant::now();
+            let command = self.tracker.command(
                 self.quad.state(),
                 self.flight_s - self.path_started_flight_s,
-            ) {
+            );
+            self.wall.tracking_s += t.elapsed().as_secs_f64();
+            match command {
                 Ok(c) => self.command = Some(c),
                 Err(e) => return Some((Termination::TrackerError, e.to_string())),
             }
@@ -391,6 +405,7 @@ impl<'a> Episode<'a> {
     /// One physics step: fly the command, advance the clocks, hash and record the pose, and
     /// end the episode if the robot box touches a wall.
     pub fn step_physics(&mut self) -> Result<Option<End>, EpisodeError> {
+        let start = Instant::now();
         let dt = self.config.physics_step_s;
         let before = self.quad.state().position_m;
         if let Some(cmd) = &self.command {
@@ -404,11 +419,16 @@ impl<'a> Episode<'a> {
         self.distance_m += moved_m;
         self.path_flown_m += moved_m;
         hash_pose(&mut self.hasher, &pose);
+        let logging = Instant::now();
         self.recorder.pose(self.mission_s, &pose)?;
+        let logged = Instant::now();
+        self.wall.logging_s += (logged - logging).as_secs_f64();
         if self.step.is_multiple_of(self.steps_per_second) {
             self.trajectory.push((self.mission_s, pose));
         }
-        if self.world.robot_box_touches_wall(&pose, &self.config.robot) {
+        let touches = self.world.robot_box_touches_wall(&pose, &self.config.robot);
+        self.wall.physics_s += ((logging - start) + logged.elapsed()).as_secs_f64();
+        if touches {
             return Ok(Some((
                 Termination::Collision,
                 format!(
@@ -438,6 +458,7 @@ impl<'a> Episode<'a> {
                 None => None,
             },
             &mut *self.recorder,
+            &mut self.wall,
         )?)
     }
 
@@ -505,7 +526,9 @@ impl<'a> Episode<'a> {
 
     /// The scoring stage: closes the recorder and computes the result.
     pub fn finish(mut self, (termination, detail): End) -> Result<EpisodeResult, EpisodeError> {
+        let t = Instant::now();
         self.recorder.finish()?;
+        self.wall.logging_s += t.elapsed().as_secs_f64();
         let coverage = self.sensors.truth.coverage();
         let (explored_m3, near_m3) = (
             coverage.explored_volume_m3(),
@@ -530,6 +553,13 @@ impl<'a> Episode<'a> {
             .collect();
         let rate_near = exploration_rates(&near_series).0;
         let wall_s = self.wall_start.elapsed().as_secs_f64();
+        let mut wall = StageWall {
+            coverage_s: self.sensors.truth.episode_thread_s,
+            coverage_background_s: self.sensors.truth.background_s,
+            ..self.wall
+        };
+        // The stages are disjoint stretches of this thread's wall time: the rest is the loop's.
+        wall.other_s = (wall_s - wall.named_s()).max(0.0);
         let mut scenario = self.scenario;
         scenario.interior_volume_m3 = interior_m3;
         scenario.mission_budget_s = self.budget_s;
@@ -570,6 +600,7 @@ impl<'a> Episode<'a> {
             } else {
                 0.0
             },
+            wall_by_stage_s: wall,
             iterations: self.iterations,
             volume_series,
             trajectory: self.trajectory,

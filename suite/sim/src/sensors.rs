@@ -11,7 +11,7 @@ use planning::{Planner, Pose, Scan};
 use world::{Coverage, Lidar, Ranges, World};
 
 use crate::record::{RecordError, Recorder};
-use crate::result::VolumeSample;
+use crate::result::{StageWall, VolumeSample};
 
 /// The LiDAR with what it feeds: coverage, the planner's scan window, the volume series.
 pub(crate) struct Sensors {
@@ -29,7 +29,9 @@ pub(crate) struct Sensors {
 impl Sensors {
     /// One sweep from `pose` at (mission, flight) time: the planner's (and the shadow's)
     /// `observe`, the recorder, and coverage ([`Truth::integrate`]: with two threads it is
-    /// still running when this returns).
+    /// still running when this returns). Adds its sensing, mapping and logging times to
+    /// `wall` (coverage keeps its own, in [`Truth`]).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn sweep(
         &mut self,
         world: &World,
@@ -38,21 +40,28 @@ impl Sensors {
         planner: &mut dyn Planner,
         shadow: Option<&mut dyn Planner>,
         recorder: &mut dyn Recorder,
+        wall: &mut StageWall,
     ) -> Result<(), RecordError> {
         let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ self.scan_index;
         self.scan_index += 1;
+        let t = Instant::now();
         let ranges = self.lidar.sweep(world, &pose, noise_seed, self.parallel);
         let scan = Arc::new(self.lidar.scan(&ranges, pose, mission_s));
+        wall.sensing_s += t.elapsed().as_secs_f64();
         // The planners' maps read the sweep alone on the machine (their `observe` time is
         // theirs), and the previous sweep's coverage is in before this one's starts.
         self.truth.settle();
         let t = Instant::now();
         planner.observe(&scan);
-        self.mapping_s.push(t.elapsed().as_secs_f64());
+        let took_s = t.elapsed().as_secs_f64();
+        self.mapping_s.push(took_s);
+        wall.mapping_s += took_s;
         if let Some(shadow) = shadow {
             let t = Instant::now();
             shadow.observe(&scan);
-            self.shadow_mapping_s.push(t.elapsed().as_secs_f64());
+            let took_s = t.elapsed().as_secs_f64();
+            self.shadow_mapping_s.push(took_s);
+            wall.mapping_s += took_s;
         }
         self.truth.integrate(
             Arc::clone(&self.lidar),
@@ -61,16 +70,18 @@ impl Sensors {
             (mission_s, flight_s),
             self.parallel,
         );
+        let t = Instant::now();
         recorder.scan(&scan)?;
+        wall.logging_s += t.elapsed().as_secs_f64();
         self.scans.push_front(scan);
         self.scans.truncate(self.keep);
         Ok(())
     }
 }
 
-/// What a background integration sends back: the grid and its newly observed voxels, or the
-/// panic that stopped it.
-type Integrated = std::thread::Result<(Box<Coverage>, u64)>;
+/// What a background integration sends back: the grid, its newly observed voxels and the
+/// task's wall time [s], or the panic that stopped it.
+type Integrated = std::thread::Result<(Box<Coverage>, u64, f64)>;
 
 /// Ground truth as the episode reads it: coverage, the volume series and the stall clock.
 ///
@@ -84,6 +95,11 @@ pub(crate) struct Truth {
     pub(crate) series: Vec<VolumeSample>,
     /// Mission time of the last settled sweep that observed new volume [s].
     last_gain_mission_s: f64,
+    /// The episode thread's time on coverage: sweeps integrated in line, and waits for
+    /// sweeps integrating in the background [s].
+    pub(crate) episode_thread_s: f64,
+    /// The pool's time on the sweeps integrated in the background [s].
+    pub(crate) background_s: f64,
 }
 
 /// Where the grid is: here, or with a sweep's integration still running.
@@ -102,6 +118,8 @@ impl Truth {
             grid: Grid::Here(Box::new(coverage)),
             series: Vec::new(),
             last_gain_mission_s: 0.0,
+            episode_thread_s: 0.0,
+            background_s: 0.0,
         }
     }
 
@@ -120,7 +138,9 @@ impl Truth {
         let origin = pose.position_m.as_vec3();
         if !(parallel && rayon::current_thread_index().is_none()) {
             let coverage = self.coverage_mut();
+            let t = Instant::now();
             let new = coverage.integrate(origin, &lidar.ray_ends(&ranges, &pose), parallel);
+            self.episode_thread_s += t.elapsed().as_secs_f64();
             self.record(new, at);
             return;
         }
@@ -133,8 +153,9 @@ impl Truth {
         };
         rayon::spawn(move || {
             let work = AssertUnwindSafe(|| {
+                let t = Instant::now();
                 let new = coverage.integrate(origin, &lidar.ray_ends(&ranges, &pose), true);
-                (coverage, new)
+                (coverage, new, t.elapsed().as_secs_f64())
             });
             // The receiver is gone only when the episode is (an error ended it early).
             let _ = send.send(panic::catch_unwind(work));
@@ -148,8 +169,12 @@ impl Truth {
             return;
         };
         let at = *at;
-        match result.recv() {
-            Ok(Ok((coverage, new))) => {
+        let t = Instant::now();
+        let received = result.recv();
+        self.episode_thread_s += t.elapsed().as_secs_f64();
+        match received {
+            Ok(Ok((coverage, new, task_s))) => {
+                self.background_s += task_s;
                 self.grid = Grid::Here(coverage);
                 self.record(new, at);
             }

@@ -279,6 +279,81 @@ fn equal_inputs_give_equal_trajectories_with_or_without_parallel_sensing() {
     assert_ne!(a.trajectory_hash, d.trajectory_hash);
 }
 
+/// A planner that takes `observe_s` per `observe` and `plan_s` per `plan` (then the script).
+struct Slow<F> {
+    inner: Scripted<F>,
+    observe_s: f64,
+    plan_s: f64,
+}
+
+impl<F: FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError> + Send> Planner for Slow<F> {
+    fn observe(&mut self, _scan: &planning::Scan) {
+        std::thread::sleep(std::time::Duration::from_secs_f64(self.observe_s));
+    }
+
+    fn plan(&mut self, obs: &Observation<'_>) -> Result<Plan, PlanError> {
+        std::thread::sleep(std::time::Duration::from_secs_f64(self.plan_s));
+        self.inner.plan(obs)
+    }
+
+    fn name(&self) -> &str {
+        "slow"
+    }
+}
+
+#[test]
+fn the_wall_time_by_stage_adds_up_and_names_where_it_went() {
+    let (scenario, world) = straight();
+    for parallel_sensing in [false, true] {
+        let config = EpisodeConfig {
+            parallel_sensing,
+            ..deterministic()
+        };
+        let (observe_s, plan_s) = (0.001, 0.004);
+        let mut planner = Slow {
+            inner: Scripted {
+                script: two_legs_then_done,
+                calls: 0,
+            },
+            observe_s,
+            plan_s,
+        };
+        let r = sim::run_episode(
+            EpisodeSetup::new(&world, &scenario, 1),
+            &config,
+            &mut planner,
+            &mut NullRecorder,
+            |_| {},
+        )
+        .unwrap();
+        let w = r.wall_by_stage_s;
+        for (name, s) in w.stages() {
+            assert!(s >= 0.0 && s.is_finite(), "{name} {s}");
+        }
+        // The stages are disjoint stretches of the episode's wall time, the rest is "other".
+        assert!(w.named_s() <= r.wall_time_s, "{w:?} {}", r.wall_time_s);
+        let total: f64 = w.stages().iter().map(|(_, s)| s).sum();
+        assert!(
+            (total - r.wall_time_s).abs() < 1e-9,
+            "{total} {}",
+            r.wall_time_s
+        );
+        // Each stage is timed where it runs: the planner's sleeps land in their stages.
+        let sweeps = r.mapping_time_s.count as f64;
+        assert!(sweeps >= 10.0, "{sweeps}");
+        assert!(w.mapping_s >= sweeps * observe_s, "{w:?}");
+        assert!(w.planning_s >= r.iterations.len() as f64 * plan_s, "{w:?}");
+        assert!(w.mapping_s < 0.9 * r.wall_time_s && w.planning_s < 0.9 * r.wall_time_s);
+        assert!(
+            w.sensing_s > 0.0 && w.tracking_s > 0.0 && w.physics_s > 0.0,
+            "{w:?}"
+        );
+        assert!(w.coverage_s > 0.0, "{w:?}");
+        // In line, coverage is all on the episode's thread; beside the flight, on the pool.
+        assert_eq!(w.coverage_background_s > 0.0, parallel_sensing, "{w:?}");
+    }
+}
+
 /// The layout of `episode.json` as sorted `path: type` lines (arrays by their first element).
 fn layout(v: &serde_json::Value, path: &str, out: &mut Vec<String>) {
     use serde_json::Value;

@@ -487,7 +487,51 @@ fn markdown(
             r.trajectory_hash.get(..16).unwrap_or(&r.trajectory_hash)
         );
     }
+    wall_by_stage(&mut s, runs);
     s
+}
+
+/// Each run's wall time by stage of the episode loop, as shares of its wall time (runs of
+/// builds that did not time the stages are left out).
+fn wall_by_stage(s: &mut String, runs: &Runs) {
+    let timed: Vec<&EpisodeResult> = runs
+        .results
+        .iter()
+        .filter(|r| r.wall_time_s > 0.0 && r.wall_by_stage_s.named_s() > 0.0)
+        .collect();
+    if timed.is_empty() {
+        return;
+    }
+    let _ = writeln!(s, "\n## Where the wall time went\n");
+    let _ = writeln!(
+        s,
+        "Shares of each run's wall time on its episode thread (they add up to 100%); coverage \
+         is the episode's wait for the ground-truth integration running on the thread pool \
+         beside the flight, whose own time is the last column.\n"
+    );
+    let names = timed[0].wall_by_stage_s.stages().map(|(name, _)| name);
+    let _ = writeln!(
+        s,
+        "| run | wall [s] | {} | coverage beside [s] |",
+        names.join(" | ")
+    );
+    let _ = writeln!(s, "|---|---|{}---|", "---|".repeat(names.len()));
+    for r in timed {
+        let w = &r.wall_by_stage_s;
+        let shares: Vec<String> = w
+            .stages()
+            .iter()
+            .map(|(_, v)| format!("{:.0}%", 100.0 * v / r.wall_time_s))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {:.0} | {} | {:.0} |",
+            crate::reproduce::run_id(&r.scenario.name, &r.planner, r.seed),
+            r.wall_time_s,
+            shares.join(" | "),
+            w.coverage_background_s
+        );
+    }
 }
 
 /// The "what differs" list, from the data where it can be.
