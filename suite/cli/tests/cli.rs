@@ -87,8 +87,12 @@ fn gap_in_the_t_world_explores_without_collision_and_logs() {
         "sensing_s",
         "coverage_s",
         "mapping_s",
+        "planning_s",
+        "tracking_s",
         "physics_s",
+        "logging_s",
         "other_s",
+        "coverage_background_s",
     ] {
         assert!(e["wall_by_stage_s"][key].is_f64(), "wall_by_stage_s.{key}");
     }

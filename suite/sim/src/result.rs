@@ -127,13 +127,18 @@ pub struct ShadowRecord {
 /// Where an episode's wall time went, by stage of the loop [s] (the episode thread's clock:
 /// the named stages and `other_s` add up to `wall_time_s`).
 ///
-/// With two threads a sweep's ground-truth coverage runs on the rayon pool beside the flight:
-/// `coverage_s` is then only the episode's wait for it, and `coverage_background_s` the pool's
-/// own time on it (overlapped with the stages, so not part of the sum).
+/// With `parallel_sensing` (the default; an episode run on a thread outside the rayon pool) a
+/// sweep's ground-truth coverage runs on the pool beside the flight until the next sweep:
+/// `coverage_s` is then the episode's wait for it, and `coverage_background_s` the pool's own
+/// time on it (overlapped with the stages, so not part of the sum). The stages it overlaps
+/// (tracking, physics) share the machine with it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct StageWall {
-    /// Casting the LiDAR sweeps and making their scans [s].
+    /// Casting the LiDAR sweeps and making their scans [s]. With `parallel_sensing` the cast
+    /// runs over the pool that is still integrating the previous sweep's coverage, so this
+    /// includes waiting for the pool's threads: the cast and coverage share them (settling
+    /// coverage before the cast instead left the pool idle at its tail: 9% more wall time).
     pub sensing_s: f64,
     /// Ground-truth coverage on the episode's thread: integrating a sweep in line, or waiting
     /// for one integrating in the background [s].
@@ -148,10 +153,12 @@ pub struct StageWall {
     pub physics_s: f64,
     /// The recorder (MCAP log, live view): world, poses, scans, plans [s].
     pub logging_s: f64,
-    /// The rest: setup, the loop itself, limits, progress display, scoring [s].
+    /// The rest: setup, the loop itself, limits, progress display, the iteration sink (data
+    /// collection), the shadow's take-over check, plan hashing, scoring [s].
     pub other_s: f64,
     /// The rayon pool's time integrating coverage in the background, beside the stages
-    /// above (0 when coverage runs in line) [s].
+    /// above (0 when coverage runs in line; from each task's start to its end, so it includes
+    /// any other pool work the task's threads took on meanwhile) [s].
     pub coverage_background_s: f64,
 }
 
@@ -172,7 +179,8 @@ impl StageWall {
 
     /// The named stages' sum (everything but `other_s` and the background) [s].
     pub fn named_s(&self) -> f64 {
-        self.stages()[..7].iter().map(|(_, s)| s).sum()
+        let [named @ .., _other] = self.stages();
+        named.iter().map(|(_, s)| s).sum()
     }
 }
 
