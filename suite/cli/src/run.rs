@@ -523,17 +523,11 @@ pub fn summary_line(r: &EpisodeResult, out: &Path) -> String {
 /// coverage the rayon pool integrated beside them.
 pub fn stage_line(r: &EpisodeResult) -> String {
     let w = &r.wall_by_stage_s;
-    let share = |s: f64| {
-        if r.wall_time_s > 0.0 {
-            100.0 * s / r.wall_time_s
-        } else {
-            0.0
-        }
-    };
     let stages: Vec<String> = w
         .stages()
         .iter()
-        .map(|(name, s)| format!("{name} {s:.2} s ({:.0}%)", share(*s)))
+        .zip(w.shares_pct(r.wall_time_s))
+        .map(|((name, s), (_, pct))| format!("{name} {s:.2} s ({pct:.0}%)"))
         .collect();
     let mut line = format!(
         "wall time {:.2} s by stage: {}",

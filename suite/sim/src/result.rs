@@ -177,6 +177,18 @@ impl StageWall {
         ]
     }
 
+    /// Each of [`Self::stages`] as a percentage of `wall_s` (zeros for no wall time).
+    pub fn shares_pct(&self, wall_s: f64) -> [(&'static str, f64); 8] {
+        self.stages().map(|(name, s)| {
+            let pct = if wall_s > 0.0 {
+                100.0 * s / wall_s
+            } else {
+                0.0
+            };
+            (name, pct)
+        })
+    }
+
     /// The named stages' sum (everything but `other_s` and the background) [s].
     pub fn named_s(&self) -> f64 {
         let [named @ .., _other] = self.stages();

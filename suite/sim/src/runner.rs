@@ -98,7 +98,8 @@ pub struct Episode<'a> {
     model_hash: Option<String>,
     seed: u64,
     wall_start: Instant,
-    /// The episode thread's wall time by stage so far (coverage's is in `sensors.truth`).
+    /// The episode thread's wall time by stage so far (planning's is in `compute` and
+    /// `shadow_compute`, mapping's in `sensors`, coverage's in `sensors.truth`).
     wall: StageWall,
     sensors: Sensors,
     tracker: PathTracker,
@@ -246,7 +247,6 @@ impl<'a> Episode<'a> {
         let outcome = self.planner.plan(&obs);
         let took_s = t.elapsed().as_secs_f64();
         self.compute.push(took_s);
-        self.wall.planning_s += took_s;
         let charged = match self.config.compute_charge {
             ComputeCharge::Measured => took_s,
             ComputeCharge::None => 0.0,
@@ -267,7 +267,6 @@ impl<'a> Episode<'a> {
         let mut flown = Flown::Planner;
         if let Some((out, took, take_over)) = shadow {
             self.shadow_compute.push(took);
-            self.wall.planning_s += took;
             let (splan, serror) = match out {
                 Ok(p) => (p, None),
                 Err(e) => (Plan::default(), Some(e)),
@@ -553,7 +552,10 @@ impl<'a> Episode<'a> {
             .collect();
         let rate_near = exploration_rates(&near_series).0;
         let wall_s = self.wall_start.elapsed().as_secs_f64();
+        let sum = |a: &[f64], b: &[f64]| a.iter().chain(b).sum::<f64>();
         let mut wall = StageWall {
+            planning_s: sum(&self.compute, &self.shadow_compute),
+            mapping_s: sum(&self.sensors.mapping_s, &self.sensors.shadow_mapping_s),
             coverage_s: self.sensors.truth.episode_thread_s,
             coverage_background_s: self.sensors.truth.background_s,
             ..self.wall

@@ -29,8 +29,8 @@ pub(crate) struct Sensors {
 impl Sensors {
     /// One sweep from `pose` at (mission, flight) time: the planner's (and the shadow's)
     /// `observe`, the recorder, and coverage ([`Truth::integrate`]: with two threads it is
-    /// still running when this returns). Adds its sensing, mapping and logging times to
-    /// `wall` (coverage keeps its own, in [`Truth`]).
+    /// still running when this returns). Adds its sensing and logging times to `wall` (the
+    /// mapping times are in `mapping_s`, coverage's in [`Truth`]).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn sweep(
         &mut self,
@@ -53,15 +53,11 @@ impl Sensors {
         self.truth.settle();
         let t = Instant::now();
         planner.observe(&scan);
-        let took_s = t.elapsed().as_secs_f64();
-        self.mapping_s.push(took_s);
-        wall.mapping_s += took_s;
+        self.mapping_s.push(t.elapsed().as_secs_f64());
         if let Some(shadow) = shadow {
             let t = Instant::now();
             shadow.observe(&scan);
-            let took_s = t.elapsed().as_secs_f64();
-            self.shadow_mapping_s.push(took_s);
-            wall.mapping_s += took_s;
+            self.shadow_mapping_s.push(t.elapsed().as_secs_f64());
         }
         self.truth.integrate(
             Arc::clone(&self.lidar),

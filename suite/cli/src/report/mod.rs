@@ -519,9 +519,9 @@ fn wall_by_stage(s: &mut String, runs: &Runs) {
     for r in timed {
         let w = &r.wall_by_stage_s;
         let shares: Vec<String> = w
-            .stages()
+            .shares_pct(r.wall_time_s)
             .iter()
-            .map(|(_, v)| format!("{:.0}%", 100.0 * v / r.wall_time_s))
+            .map(|(_, pct)| format!("{pct:.0}%"))
             .collect();
         let _ = writeln!(
             s,
