@@ -15,6 +15,10 @@ use std::iter::FusedIterator;
 
 use glam::{IVec3, Vec3};
 
+mod fan;
+
+pub use fan::{FAN_WIDTH, Fan, LANE_MAX_VOXELS};
+
 /// `p.floor().as_ivec3()` (saturating as that cast does) without a `floorf` call per axis:
 /// on baseline x86-64 (no SSE4.1 `roundss`) `f32::floor` is a libm call, six per walk.
 #[inline]

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::{I64Vec3, IVec3, UVec3, Vec3};
 use rayon::prelude::*;
-use voxel::Dda;
+use voxel::{Dda, FAN_WIDTH, Fan};
 
 use crate::world::World;
 
@@ -290,24 +290,44 @@ impl Coverage {
         // Every ray's first `seen_m` are through voxels this sweep cannot change: jump them.
         let seen_m = voxel::jump_start_m(origin, ends, this.voxel_m, |v| this.is_done(v));
         let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
+        // Rays go by fans: their walks set up together, then walked one by one.
         let [new, new_interior, new_near] = if parallel {
-            ends.par_iter()
-                .with_min_len(512)
+            ends.par_chunks(FAN_WIDTH)
+                .with_min_len(512 / FAN_WIDTH)
                 .map_init(
-                    || [0; WALK_BATCH],
-                    |batch, e| this.walk::<true>(origin, *e, seen_m, batch),
+                    || (Box::new(Fan::new()), [0; WALK_BATCH]),
+                    |(fan, batch), rays| this.walk_fan::<true>(origin, rays, seen_m, fan, batch),
                 )
                 .reduce(|| [0; 3], add)
         } else {
-            let mut batch = [0; WALK_BATCH];
-            ends.iter()
-                .map(|e| this.walk::<false>(origin, *e, seen_m, &mut batch))
+            let (mut fan, mut batch) = (Box::new(Fan::new()), [0; WALK_BATCH]);
+            ends.chunks(FAN_WIDTH)
+                .map(|rays| this.walk_fan::<false>(origin, rays, seen_m, &mut fan, &mut batch))
                 .fold([0; 3], add)
         };
         self.observed_count += new;
         self.observed_interior_count += new_interior;
         self.near_count += new_near;
         new
+    }
+
+    /// [`Self::walk`] of the rays `origin → ends` (at most [`FAN_WIDTH`]), set up as a fan.
+    fn walk_fan<const SHARED: bool>(
+        &self,
+        origin: Vec3,
+        ends: &[Vec3],
+        seen_m: f32,
+        fan: &mut Fan,
+        batch: &mut [usize; WALK_BATCH],
+    ) -> [u64; 3] {
+        fan.set(origin, ends, self.voxel_m);
+        let mut sum = [0; 3];
+        for i in 0..fan.len() {
+            let [a, b, c] =
+                self.walk::<SHARED>(origin, fan.walk(i), fan.length_m(i), seen_m, batch);
+            sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+        }
+        sum
     }
 
     /// Has lattice voxel `v` every bit a walk inside the grid sets ([`Self::inside_bits`])?
@@ -323,24 +343,23 @@ impl Coverage {
         if self.near_m2.is_finite() { 3 } else { 1 }
     }
 
-    /// Marks the grid voxels of the segment `a → b` observed, walked by [`voxel::Dda`] (the
-    /// expert map's walk); returns newly observed, of them interior, and newly observed
-    /// within the near range. The voxels of its first `seen_m` [m] (see
-    /// [`voxel::jump_start_m`]) are jumped when the ray is inside the grid.
+    /// Marks the grid voxels of the segment `a → b` observed, walked by `walk`, its
+    /// [`voxel::Dda`] (the expert map's walk), `length_m` long; returns newly observed, of
+    /// them interior, and newly observed within the near range. The voxels of its first
+    /// `seen_m` [m] (see [`voxel::jump_start_m`]) are jumped when the ray is inside the grid.
     fn walk<const SHARED: bool>(
         &self,
         a: Vec3,
-        b: Vec3,
+        walk: Dda,
+        length_m: f32,
         seen_m: f32,
         batch: &mut [usize; WALK_BATCH],
     ) -> [u64; 3] {
         // Every voxel the walk visits holds a point of the segment, so its centre lies within
         // half a voxel diagonal of it: a ray that short is near all along, with no test.
         let half_diagonal = 0.5 * 3f32.sqrt() * self.voxel_m;
-        let length_m = a.distance(b);
         let all_near =
             self.near_m2.is_finite() && (length_m + half_diagonal).powi(2) <= self.near_m2;
-        let walk = Dda::new(a, b, self.voxel_m);
         if walk.len_left() == 0 {
             // A segment with a non-finite end: no voxels (and `walk.voxel()` is none of them).
             return [0; 3];

@@ -1,0 +1,293 @@
+//! A fan of walks from one start: [`Dda::new`]'s set-up for a batch of segment ends at once,
+//! the shared start's work done once and the rest in one vectorised pass over lane arrays.
+//!
+//! Every walk a fan hands out is `Dda::new(start, end, voxel_m)` field for field: the same IEEE
+//! operations on the same values, only in lanes (no operation is fused or reordered). An end
+//! the lanes cannot take (non-finite, or more than [`LANE_MAX_VOXELS`] voxels from the
+//! lattice's origin, where their `i32` index arithmetic could overflow) is set up by
+//! `Dda::new` itself, as is every end of a start the lanes cannot take.
+
+use glam::Vec3;
+
+use crate::{Dda, floor_to_voxel};
+
+/// Segment ends a [`Fan`] sets up at once.
+pub const FAN_WIDTH: usize = 64;
+
+/// Voxels from the lattice's origin (per axis) within which both ends of a lane must lie
+/// (2^28: index differences then stay far inside `i32`).
+pub const LANE_MAX_VOXELS: f32 = 268_435_456.0;
+
+/// The walks from one start to up to [`FAN_WIDTH`] ends (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct Fan {
+    start_m: Vec3,
+    voxel_m: f32,
+    len: usize,
+    /// Can the lanes take the start at all?
+    start_ok: bool,
+    first: [i32; 3],
+    ends_m: [Vec3; FAN_WIDTH],
+    lanes: Lanes,
+}
+
+/// The per-end state of [`Dda::new`], one array per field and axis.
+#[derive(Debug, Clone)]
+struct Lanes {
+    ok: [bool; FAN_WIDTH],
+    end: [[i32; FAN_WIDTH]; 3],
+    step: [[i32; FAN_WIDTH]; 3],
+    t_max: [[f32; FAN_WIDTH]; 3],
+    t_delta: [[f32; FAN_WIDTH]; 3],
+    remaining: [[u32; FAN_WIDTH]; 3],
+    /// `start.distance(end)` [m].
+    length_m: [f32; FAN_WIDTH],
+}
+
+impl Default for Fan {
+    fn default() -> Self {
+        Fan {
+            start_m: Vec3::ZERO,
+            voxel_m: 1.0,
+            len: 0,
+            start_ok: false,
+            first: [0; 3],
+            ends_m: [Vec3::ZERO; FAN_WIDTH],
+            lanes: Lanes {
+                ok: [false; FAN_WIDTH],
+                end: [[0; FAN_WIDTH]; 3],
+                step: [[0; FAN_WIDTH]; 3],
+                t_max: [[0.0; FAN_WIDTH]; 3],
+                t_delta: [[0.0; FAN_WIDTH]; 3],
+                remaining: [[0; FAN_WIDTH]; 3],
+                length_m: [0.0; FAN_WIDTH],
+            },
+        }
+    }
+}
+
+impl Fan {
+    /// An empty fan (set it up with [`Fan::set`]).
+    pub fn new() -> Self {
+        Fan::default()
+    }
+
+    /// Sets up the walks `start_m → ends_m[i]` on voxels of `voxel_m` [m] (world coordinates
+    /// [m]); at most [`FAN_WIDTH`] ends (panics beyond, as slice indexing does).
+    // `unsafe` here: calling a function compiled for a CPU feature, after checking that the
+    // CPU has it (as the range image's kernel does).
+    #[allow(unsafe_code)]
+    pub fn set(&mut self, start_m: Vec3, ends_m: &[Vec3], voxel_m: f32) {
+        assert!(
+            ends_m.len() <= FAN_WIDTH,
+            "a fan holds at most {FAN_WIDTH} ends"
+        );
+        self.start_m = start_m;
+        self.voxel_m = voxel_m;
+        self.len = ends_m.len();
+        self.ends_m[..ends_m.len()].copy_from_slice(ends_m);
+        let pa = start_m / voxel_m;
+        self.start_ok = pa.is_finite() && pa.abs().max_element() <= LANE_MAX_VOXELS;
+        self.first = floor_to_voxel(pa).to_array();
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the only feature `lanes_avx2` is compiled for.
+            unsafe { self.lanes_avx2(pa) };
+            return;
+        }
+        self.lanes_kernel(pa);
+    }
+
+    /// Ends set up.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when no end is set up.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The walk to end `i`: `Dda::new(start_m, ends_m[i], voxel_m)` (panics for `i >=
+    /// len()`).
+    #[inline]
+    pub fn walk(&self, i: usize) -> Dda {
+        assert!(i < self.len, "end {i} of a fan of {}", self.len);
+        let l = &self.lanes;
+        if !(self.start_ok && l.ok[i]) {
+            return Dda::new(self.start_m, self.ends_m[i], self.voxel_m);
+        }
+        let remaining = [l.remaining[0][i], l.remaining[1][i], l.remaining[2][i]];
+        Dda {
+            v: self.first,
+            step: [l.step[0][i], l.step[1][i], l.step[2][i]],
+            t_max: [l.t_max[0][i], l.t_max[1][i], l.t_max[2][i]],
+            t_delta: [l.t_delta[0][i], l.t_delta[1][i], l.t_delta[2][i]],
+            remaining,
+            left: remaining.iter().map(|&r| u64::from(r)).sum(),
+            first_pending: true,
+            end: glam::IVec3::new(l.end[0][i], l.end[1][i], l.end[2][i]),
+        }
+    }
+
+    /// The length of segment `i`, `start_m.distance(ends_m[i])` [m] (panics for `i >=
+    /// len()`).
+    #[inline]
+    pub fn length_m(&self, i: usize) -> f32 {
+        assert!(i < self.len, "end {i} of a fan of {}", self.len);
+        self.lanes.length_m[i]
+    }
+
+    /// [`Self::lanes_kernel`] compiled for AVX2 (the same IEEE operations, so the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn lanes_avx2(&mut self, pa: Vec3) {
+        self.lanes_kernel(pa);
+    }
+
+    /// The lanes of [`Dda::new`], axis by axis over all [`FAN_WIDTH`] lanes (those past
+    /// `len` hold leftovers and are never read): selects and float/int arithmetic only, so
+    /// the loops vectorise.
+    #[inline(always)]
+    fn lanes_kernel(&mut self, pa: Vec3) {
+        let (a, h) = (self.start_m, self.voxel_m);
+        let ends = &self.ends_m;
+        let l = &mut self.lanes;
+        l.ok = [true; FAN_WIDTH];
+        let mut d2 = [0f32; FAN_WIDTH];
+        for k in 0..3 {
+            let mut coord = [0f32; FAN_WIDTH];
+            for (c, e) in coord.iter_mut().zip(ends) {
+                *c = e[k];
+            }
+            // `a.distance(e)`: glam's `(a - e).length()`, its dot product summed x, y, z (from
+            // 0, which adds exactly).
+            for (s, &c) in d2.iter_mut().zip(&coord) {
+                let d = a[k] - c;
+                *s += d * d;
+            }
+            let (pa_k, first) = (pa[k], self.first[k]);
+            let first_f = first as f32;
+            // |face - pa| for the face a walk up or down this axis crosses first.
+            let (to_up, to_down) = (((first_f + 1.0) - pa_k).abs(), (first_f - pa_k).abs());
+            for (i, &c) in coord.iter().enumerate() {
+                let pb = c / h;
+                // False for NaN and infinities too.
+                let ok = pb.abs() <= LANE_MAX_VOXELS;
+                let end = floor_lane(pb);
+                let diff = end.wrapping_sub(first);
+                let (moving, up) = (diff != 0, diff > 0);
+                let r = 1.0 / (pb - pa_k).abs();
+                let inv = if r < f32::MAX { r } else { f32::MAX };
+                let t = if up { to_up } else { to_down } * inv;
+                let t = if t < f32::MAX { t } else { f32::MAX };
+                l.ok[i] &= ok;
+                l.end[k][i] = end;
+                l.step[k][i] = if up {
+                    1
+                } else if moving {
+                    -1
+                } else {
+                    0
+                };
+                l.remaining[k][i] = diff.unsigned_abs();
+                l.t_delta[k][i] = if moving { inv } else { f32::INFINITY };
+                l.t_max[k][i] = if moving { t } else { f32::INFINITY };
+            }
+        }
+        for (len, &s) in l.length_m.iter_mut().zip(&d2) {
+            *len = s.sqrt();
+        }
+    }
+}
+
+/// `floor(x)` as `i32` for `|x| <=` [`LANE_MAX_VOXELS`] (the lanes' `floor_to_voxel`, without
+/// its saturation, which such values never reach).
+#[inline(always)]
+fn floor_lane(x: f32) -> i32 {
+    let t = x as i32;
+    if (t as f32) > x { t.wrapping_sub(1) } else { t }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Every field of a walk, floats by their bits.
+    fn state(w: &Dda) -> Vec<u64> {
+        let end = w.end.to_array();
+        let ints = w.v.iter().chain(&w.step).chain(&end).map(|&x| x as u64);
+        let floats = w
+            .t_max
+            .iter()
+            .chain(&w.t_delta)
+            .map(|x| u64::from(x.to_bits()));
+        let counts = w.remaining.iter().map(|&r| u64::from(r));
+        ints.chain(floats)
+            .chain(counts)
+            .chain([w.left, u64::from(w.first_pending)])
+            .collect()
+    }
+
+    /// Ends of every kind: near the start, on the lattice (faces, edges, corners), far,
+    /// beyond the lanes' range, and non-finite.
+    fn end() -> impl Strategy<Value = Vec3> {
+        let v = |(x, y, z)| Vec3::new(x, y, z);
+        prop_oneof![
+            4 => (-8.0..8.0f32, -8.0..8.0f32, -3.0..3.0f32).prop_map(v),
+            2 => (-40i32..40, -40i32..40, -40i32..40)
+                .prop_map(|(x, y, z)| Vec3::new(x as f32, y as f32, z as f32) * 0.1),
+            1 => (-1e5f32..1e5, -1e5f32..1e5, -1e3f32..1e3).prop_map(v),
+            1 => (-1e9f32..1e9, -1e9f32..1e9, -1e9f32..1e9).prop_map(v),
+            1 => prop_oneof![
+                Just(Vec3::new(f32::NAN, 1.0, 0.0)),
+                Just(Vec3::new(0.0, f32::INFINITY, 0.0)),
+                Just(Vec3::new(0.0, 0.0, f32::NEG_INFINITY)),
+                Just(Vec3::splat(f32::MAX)),
+            ],
+        ]
+    }
+
+    fn start() -> impl Strategy<Value = Vec3> {
+        prop_oneof![
+            8 => (-5.0..5.0f32, -5.0..5.0f32, -2.0..2.0f32).prop_map(|(x, y, z)| Vec3::new(x, y, z)),
+            2 => (-30i32..30, -30i32..30, -30i32..30)
+                .prop_map(|(x, y, z)| Vec3::new(x as f32, y as f32, z as f32) * 0.1),
+            1 => Just(Vec3::new(6e7, 0.0, 0.0)),
+            1 => Just(Vec3::new(0.0, f32::NAN, 0.0)),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(3000))]
+        /// The law of the fan: each walk is `Dda::new`'s, field for field and bit for bit,
+        /// whatever the lanes (AVX2 or not) and whatever the fan held before.
+        #[test]
+        fn each_walk_of_a_fan_is_the_walk_dda_new_sets_up(
+            a in start(),
+            ends in proptest::collection::vec(end(), 0..=FAN_WIDTH),
+            before in proptest::collection::vec(end(), 0..=FAN_WIDTH),
+            h in prop_oneof![Just(0.2f32), Just(0.1f32), 0.05..1.0f32],
+        ) {
+            let mut fan = Fan::new();
+            fan.set(a + Vec3::ONE, &before, h * 0.5);
+            fan.set(a, &ends, h);
+            prop_assert_eq!(fan.len(), ends.len());
+            for (i, &e) in ends.iter().enumerate() {
+                prop_assert_eq!(state(&fan.walk(i)), state(&Dda::new(a, e, h)), "end {}: {:?}", i, e);
+                prop_assert_eq!(fan.length_m(i).to_bits(), a.distance(e).to_bits());
+                // And the walk goes as Dda::new's does.
+                let ours: Vec<_> = fan.walk(i).take(64).collect();
+                let theirs: Vec<_> = Dda::new(a, e, h).take(64).collect();
+                prop_assert_eq!(ours, theirs);
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "at most 64 ends")]
+    fn a_fan_refuses_more_ends_than_its_width() {
+        Fan::new().set(Vec3::ZERO, &[Vec3::ONE; FAN_WIDTH + 1], 0.2);
+    }
+}
