@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Integration, MapConfig, MapError};
 use crate::dense::{DenseGrid, RayGrid};
 use crate::hash::FastHasherBuilder;
-use voxel::Dda;
+use voxel::{Dda, FAN_WIDTH, Fan};
 
 /// Voxels along each edge of a block.
 pub const BLOCK_VOXELS: i32 = 16;
@@ -587,13 +587,31 @@ impl VoxelMap {
         }
         let max_m = self.cfg.max_ray_m;
         let mut cache = BlockCache::default();
-        for &p in points_world {
-            let Some((end, hit)) = ray_end(origin, p, max_m) else {
-                continue;
-            };
-            self.clear_ray(origin, end, hit, skip_m, &mut cache);
-            if hit {
-                self.mark_hit(self.voxel_of(p), &mut cache);
+        // The rays go by fans (their walks set up together), in the points' order.
+        let mut fan = Box::new(Fan::new());
+        // Per ray of a fan: its end, and its return when that is a hit.
+        let (mut ends, mut hits) = (Vec::with_capacity(FAN_WIDTH), Vec::with_capacity(FAN_WIDTH));
+        for points in points_world.chunks(FAN_WIDTH) {
+            ends.clear();
+            hits.clear();
+            for &p in points {
+                if let Some((end, hit)) = ray_end(origin, p, max_m) {
+                    ends.push(end);
+                    hits.push(hit.then_some(p));
+                }
+            }
+            fan.set(origin, &ends, self.cfg.voxel_m);
+            for (i, &hit) in hits.iter().enumerate() {
+                self.clear_ray(
+                    fan.walk(i),
+                    fan.length_m(i),
+                    hit.is_some(),
+                    skip_m,
+                    &mut cache,
+                );
+                if let Some(p) = hit {
+                    self.mark_hit(self.voxel_of(p), &mut cache);
+                }
             }
         }
     }
@@ -654,24 +672,24 @@ impl VoxelMap {
         }
     }
 
-    /// Frees the unknown voxels of `a → b`, the last one excluded if `exclude_last`; the
-    /// walk jumps its first `skip_m` [m] (known voxels: see [`Self::known_start_m`]).
+    /// Frees the unknown voxels of a ray `a → b`, walked by `walk` (its [`Dda`]), `length_m`
+    /// long, the last one excluded if `exclude_last`; the walk jumps its first `skip_m` [m]
+    /// (known voxels: see [`Self::known_start_m`]).
     ///
     /// The walk goes by moves ([`Dda::step`]): within a block the voxel's index moves by the
     /// axis's stride, and only the moved axis's local coordinate is tested for the block's
     /// edge.
     fn clear_ray(
         &mut self,
-        a: Vec3,
-        b: Vec3,
+        mut walk: Dda,
+        length_m: f32,
         exclude_last: bool,
         skip_m: f32,
         cache: &mut BlockCache,
     ) {
-        let mut walk = Dda::new(a, b, self.cfg.voxel_m);
         let mut todo = walk.len_left().saturating_sub(u64::from(exclude_last));
         // The voxels entered in the first skip_m are known: nothing to free.
-        todo = todo.saturating_sub(walk.advance_m(skip_m, a.distance(b)));
+        todo = todo.saturating_sub(walk.advance_m(skip_m, length_m));
         if todo == 0 {
             return;
         }
