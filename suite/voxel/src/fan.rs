@@ -245,6 +245,13 @@ mod tests {
                 Just(Vec3::new(0.0, f32::INFINITY, 0.0)),
                 Just(Vec3::new(0.0, 0.0, f32::NEG_INFINITY)),
                 Just(Vec3::splat(f32::MAX)),
+                // Signed zeros and denormals (an axis that barely moves).
+                Just(Vec3::new(-0.0, 0.0, -0.0)),
+                Just(Vec3::new(1e-45, -1e-45, 0.0)),
+                // At and just past the lanes' range (at 1 m voxels).
+                Just(Vec3::new(LANE_MAX_VOXELS, 0.5, -0.5)),
+                Just(Vec3::new(0.5, -LANE_MAX_VOXELS, 0.5)),
+                Just(Vec3::new(0.5, 0.5, LANE_MAX_VOXELS * (1.0 + f32::EPSILON))),
             ],
         ]
     }
@@ -254,7 +261,12 @@ mod tests {
             8 => (-5.0..5.0f32, -5.0..5.0f32, -2.0..2.0f32).prop_map(|(x, y, z)| Vec3::new(x, y, z)),
             2 => (-30i32..30, -30i32..30, -30i32..30)
                 .prop_map(|(x, y, z)| Vec3::new(x as f32, y as f32, z as f32) * 0.1),
-            1 => Just(Vec3::new(6e7, 0.0, 0.0)),
+            1 => prop_oneof![
+                Just(Vec3::new(6e7, 0.0, 0.0)),
+                Just(Vec3::new(0.0, -6e7, 0.0)),
+                Just(Vec3::new(0.0, 0.0, -LANE_MAX_VOXELS)),
+                Just(Vec3::new(-1e-45, -0.0, 0.0)),
+            ],
             1 => Just(Vec3::new(0.0, f32::NAN, 0.0)),
         ]
     }
@@ -262,20 +274,28 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(3000))]
         /// The law of the fan: each walk is `Dda::new`'s, field for field and bit for bit,
-        /// whatever the lanes (AVX2 or not) and whatever the fan held before.
+        /// from the lanes the CPU runs and from the plain (non-AVX2) ones alike, whatever the
+        /// fan held before.
         #[test]
         fn each_walk_of_a_fan_is_the_walk_dda_new_sets_up(
             a in start(),
             ends in proptest::collection::vec(end(), 0..=FAN_WIDTH),
             before in proptest::collection::vec(end(), 0..=FAN_WIDTH),
-            h in prop_oneof![Just(0.2f32), Just(0.1f32), 0.05..1.0f32],
+            h in prop_oneof![
+                4 => prop_oneof![Just(0.2f32), Just(0.1f32), 0.05..1.0f32],
+                1 => prop_oneof![Just(1.0f32), Just(1e-3f32), Just(50.0f32)],
+            ],
         ) {
             let mut fan = Fan::new();
             fan.set(a + Vec3::ONE, &before, h * 0.5);
             fan.set(a, &ends, h);
+            let mut plain = fan.clone();
+            plain.lanes_kernel(a / h);
             prop_assert_eq!(fan.len(), ends.len());
             for (i, &e) in ends.iter().enumerate() {
-                prop_assert_eq!(state(&fan.walk(i)), state(&Dda::new(a, e, h)), "end {}: {:?}", i, e);
+                let reference = state(&Dda::new(a, e, h));
+                prop_assert_eq!(&state(&fan.walk(i)), &reference, "end {}: {:?}", i, e);
+                prop_assert_eq!(&state(&plain.walk(i)), &reference, "plain lanes, end {}: {:?}", i, e);
                 prop_assert_eq!(fan.length_m(i).to_bits(), a.distance(e).to_bits());
                 // And the walk goes as Dda::new's does.
                 let ours: Vec<_> = fan.walk(i).take(64).collect();

@@ -10,6 +10,10 @@
 //! always ends exactly at the end voxel, whatever the rounding, and never visits a voxel twice.
 //! Where the segment passes through an edge or a corner (within rounding), it steps x before y
 //! before z.
+//!
+//! A [`Fan`] sets up the walks of many segments from one start at once (a sweep's rays), each
+//! the walk [`Dda::new`] gives: those its lanes can take in one vectorised pass, the rest by
+//! `Dda::new` itself.
 
 use std::iter::FusedIterator;
 

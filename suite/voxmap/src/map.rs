@@ -672,8 +672,8 @@ impl VoxelMap {
         }
     }
 
-    /// Frees the unknown voxels of a ray `a → b`, walked by `walk` (its [`Dda`]), `length_m`
-    /// long, the last one excluded if `exclude_last`; the walk jumps its first `skip_m` [m]
+    /// Frees the unknown voxels of a ray, walked by `walk` (its [`Dda`]), `length_m` long,
+    /// the last one excluded if `exclude_last`; the walk jumps its first `skip_m` [m]
     /// (known voxels: see [`Self::known_start_m`]).
     ///
     /// The walk goes by moves ([`Dda::step`]): within a block the voxel's index moves by the

@@ -343,8 +343,8 @@ impl Coverage {
         if self.near_m2.is_finite() { 3 } else { 1 }
     }
 
-    /// Marks the grid voxels of the segment `a → b` observed, walked by `walk`, its
-    /// [`voxel::Dda`] (the expert map's walk), `length_m` long; returns newly observed, of
+    /// Marks the grid voxels of a ray from `a` observed, walked by `walk`, its [`voxel::Dda`]
+    /// (the expert map's walk), `length_m` long; returns newly observed, of
     /// them interior, and newly observed within the near range. The voxels of its first
     /// `seen_m` [m] (see [`voxel::jump_start_m`]) are jumped when the ray is inside the grid.
     fn walk<const SHARED: bool>(
