@@ -20,8 +20,10 @@ use std::iter::FusedIterator;
 use glam::{IVec3, Vec3};
 
 mod fan;
+mod lanes;
 
 pub use fan::{FAN_WIDTH, Fan, LANE_MAX_VOXELS};
+pub use lanes::{LANES, Lanes};
 
 /// `p.floor().as_ivec3()` (saturating as that cast does) without a `floorf` call per axis:
 /// on baseline x86-64 (no SSE4.1 `roundss`) `f32::floor` is a libm call, six per walk.

@@ -8,13 +8,48 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use glam::{I64Vec3, IVec3, UVec3, Vec3};
 use rayon::prelude::*;
-use voxel::{Dda, FAN_WIDTH, Fan};
+use voxel::{Dda, FAN_WIDTH, Fan, LANES, Lanes};
 
 use crate::world::World;
 
 /// Voxels a walk inside the grid runs ahead of its bit tests ([`Coverage::walk_inside`]); the
 /// buffer is the caller's, one per thread (zeroing 512 bytes per ray cost 2% of an episode).
 const WALK_BATCH: usize = 64;
+
+/// Lockstep rows between bit-test passes ([`Coverage::walk_lanes`]).
+const LANE_ROWS: usize = 32;
+
+/// A ray queued for the lockstep walk: its walk, jumped, from the grid voxel of linear index
+/// `index`, a move along each axis changing it by `stride`.
+#[derive(Debug, Clone)]
+struct Queued {
+    walk: Dda,
+    index: u32,
+    stride: [i64; 3],
+}
+
+/// One thread's buffers for walking rays: the fan, the batch a walk runs ahead of its bit
+/// tests by, the queue of lockstep rays, the lanes and their rows.
+#[derive(Debug)]
+struct RayWork {
+    fan: Fan,
+    batch: [usize; WALK_BATCH],
+    queue: Vec<Queued>,
+    lanes: Lanes,
+    rows: [[u32; LANES]; LANE_ROWS],
+}
+
+impl Default for RayWork {
+    fn default() -> Self {
+        RayWork {
+            fan: Fan::new(),
+            batch: [0; WALK_BATCH],
+            queue: Vec::with_capacity(FAN_WIDTH),
+            lanes: Lanes::new(),
+            rows: [[0; LANES]; LANE_ROWS],
+        }
+    }
+}
 
 /// A dense bit grid of voxels over an axis-aligned box.
 #[derive(Debug)]
@@ -294,15 +329,14 @@ impl Coverage {
         let [new, new_interior, new_near] = if parallel {
             ends.par_chunks(FAN_WIDTH)
                 .with_min_len(512 / FAN_WIDTH)
-                .map_init(
-                    || (Box::new(Fan::new()), [0; WALK_BATCH]),
-                    |(fan, batch), rays| this.walk_fan::<true>(origin, rays, seen_m, fan, batch),
-                )
+                .map_init(Box::<RayWork>::default, |work, rays| {
+                    this.walk_fan::<true>(origin, rays, seen_m, work)
+                })
                 .reduce(|| [0; 3], add)
         } else {
-            let (mut fan, mut batch) = (Box::new(Fan::new()), [0; WALK_BATCH]);
+            let mut work = Box::<RayWork>::default();
             ends.chunks(FAN_WIDTH)
-                .map(|rays| this.walk_fan::<false>(origin, rays, seen_m, &mut fan, &mut batch))
+                .map(|rays| this.walk_fan::<false>(origin, rays, seen_m, &mut work))
                 .fold([0; 3], add)
         };
         self.observed_count += new;
@@ -311,21 +345,100 @@ impl Coverage {
         new
     }
 
-    /// [`Self::walk`] of the rays `origin → ends` (at most [`FAN_WIDTH`]), set up as a fan.
+    /// [`Self::walk`] of the rays `origin → ends` (at most [`FAN_WIDTH`]), set up as a fan;
+    /// those inside the grid that set the same bits on every voxel (near all along, or no near
+    /// range counted: the common case) are queued and walked in lockstep ([`Self::walk_lanes`]).
     fn walk_fan<const SHARED: bool>(
         &self,
         origin: Vec3,
         ends: &[Vec3],
         seen_m: f32,
-        fan: &mut Fan,
-        batch: &mut [usize; WALK_BATCH],
+        work: &mut RayWork,
     ) -> [u64; 3] {
+        let RayWork {
+            fan,
+            batch,
+            queue,
+            lanes,
+            rows,
+        } = work;
         fan.set(origin, ends, self.voxel_m);
+        queue.clear();
+        // Lanes index the grid's voxels in u32.
+        let mut queue = (self.len() <= u32::MAX as usize).then_some(queue);
         let mut sum = [0; 3];
         for i in 0..fan.len() {
-            let [a, b, c] =
-                self.walk::<SHARED>(origin, fan.walk(i), fan.length_m(i), seen_m, batch);
+            let [a, b, c] = self.walk::<SHARED>(
+                origin,
+                fan.walk(i),
+                fan.length_m(i),
+                seen_m,
+                batch,
+                queue.as_deref_mut(),
+            );
             sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+        }
+        if let Some(queue) = queue {
+            let [a, b, c] = self.walk_lanes::<SHARED>(queue, lanes, rows);
+            sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+        }
+        sum
+    }
+
+    /// Voxels in the grid.
+    fn len(&self) -> usize {
+        self.dims.x as usize * self.dims.y as usize * self.dims.z as usize
+    }
+
+    /// Walks the queued rays [`LANES`] at a time in lockstep, longest first so that the walks
+    /// of a group end about together, and marks their voxels as [`Self::walk_inside`] does
+    /// (a voxel's bits do not depend on the order of the rays, nor on a lane repeating its
+    /// last voxel once its walk has ended).
+    fn walk_lanes<const SHARED: bool>(
+        &self,
+        queue: &[Queued],
+        lanes: &mut Lanes,
+        rows: &mut [[u32; LANES]; LANE_ROWS],
+    ) -> [u64; 3] {
+        // Longest first: (moves left, saturated to 2^24) over the ray's place in the queue.
+        let mut order = [0u32; FAN_WIDTH];
+        for (o, (k, q)) in order.iter_mut().zip(queue.iter().enumerate()) {
+            *o = (q.walk.len_left().min(0xff_ffff) as u32) << 8 | k as u32;
+        }
+        let order = &mut order[..queue.len()];
+        order.sort_unstable_by(|a, b| b.cmp(a));
+        let all_near = self.near_m2.is_finite();
+        let mut sum = [0; 3];
+        for group in order.chunks(LANES) {
+            let group = group.iter().map(|&o| &queue[(o & 0xff) as usize]);
+            let first = group.clone().next().map_or(0, |q| q.index);
+            let mut loaded = 0;
+            for (lane, q) in group.enumerate() {
+                loaded += 1;
+                if !lanes.load(lane, &q.walk, q.index, q.stride) {
+                    // Beyond u32 moves: walked alone (no grid holds such a ray).
+                    let at = self.unindex(q.index as usize);
+                    let [a, b, c] = self.walk_inside::<SHARED>(
+                        q.walk.clone(),
+                        at,
+                        all_near,
+                        &mut [0; WALK_BATCH],
+                    );
+                    sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+                }
+            }
+            for lane in loaded..LANES {
+                lanes.park(lane, first);
+            }
+            let mut todo = lanes.longest() as usize + 1;
+            while todo > 0 {
+                let n = todo.min(LANE_ROWS);
+                lanes.run(&mut rows[..n]);
+                let [a, b, c] =
+                    self.mark::<SHARED>(rows[..n].iter().flatten().map(|&i| i as usize), all_near);
+                sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+                todo -= n;
+            }
         }
         sum
     }
@@ -354,6 +467,7 @@ impl Coverage {
         length_m: f32,
         seen_m: f32,
         batch: &mut [usize; WALK_BATCH],
+        queue: Option<&mut Vec<Queued>>,
     ) -> [u64; 3] {
         // Every voxel the walk visits holds a point of the segment, so its centre lies within
         // half a voxel diagonal of it: a ray that short is near all along, with no test.
@@ -376,7 +490,18 @@ impl Coverage {
                 let mut walk = walk;
                 walk.advance_m(seen_m, length_m);
                 let at = (start.as_ivec3() + (walk.voxel() - first)).as_uvec3();
-                self.walk_inside::<SHARED>(walk, at, all_near, batch)
+                match queue {
+                    Some(queue) => {
+                        let stride = self.strides(&walk);
+                        queue.push(Queued {
+                            walk,
+                            index: self.index(at) as u32,
+                            stride,
+                        });
+                        [0; 3]
+                    }
+                    None => self.walk_inside::<SHARED>(walk, at, all_near, batch),
+                }
             }
             _ => self.walk_clipped::<SHARED>(walk, a, inside, all_near),
         }
@@ -394,13 +519,9 @@ impl Coverage {
         all_near: bool,
         batch: &mut [usize; WALK_BATCH],
     ) -> [u64; 3] {
-        let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
-        let signs = walk.step_signs().as_i64vec3();
-        let (dx, dy) = (i64::from(self.dims.x), i64::from(self.dims.y));
-        let stride = [signs.x, signs.y * dx, signs.z * dx * dy];
+        let stride = self.strides(&walk);
         let mut i = self.index(start) as i64;
-        // The bits a revisited voxel has: observed, and near when near is counted apart.
-        let wanted = if all_near { 3 } else { 1 };
+        let mut sum = [0; 3];
         let mut done = false;
         while !done {
             let mut n = 0;
@@ -415,17 +536,51 @@ impl Coverage {
                     }
                 }
             }
-            for &at in &batch[..n] {
-                if self.seen.all(2 * at, wanted) {
-                    continue;
-                }
-                if self.seen.set::<SHARED>(2 * at) {
-                    new += 1;
-                    new_interior += u64::from(self.interior.get(at));
-                }
-                if all_near {
-                    new_near += u64::from(self.seen.set::<SHARED>(2 * at + 1));
-                }
+            let [a, b, c] = self.mark::<SHARED>(batch[..n].iter().copied(), all_near);
+            sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+        }
+        sum
+    }
+
+    /// The linear index change of a move of `walk` along each axis.
+    fn strides(&self, walk: &Dda) -> [i64; 3] {
+        let signs = walk.step_signs().as_i64vec3();
+        let (dx, dy) = (i64::from(self.dims.x), i64::from(self.dims.y));
+        [signs.x, signs.y * dx, signs.z * dx * dy]
+    }
+
+    /// The grid voxel of linear index `i`.
+    fn unindex(&self, i: usize) -> UVec3 {
+        let (dx, dy) = (self.dims.x as usize, self.dims.y as usize);
+        UVec3::new(
+            (i % dx) as u32,
+            (i / dx % dy) as u32,
+            (i / (dx * dy)) as u32,
+        )
+    }
+
+    /// Marks the grid voxels of linear indices `voxels` observed, and near when `all_near`
+    /// (else, with no near range, every observed voxel counts as near); returns newly
+    /// observed, of them interior, and newly near. A voxel given twice counts once.
+    #[inline(always)]
+    fn mark<const SHARED: bool>(
+        &self,
+        voxels: impl Iterator<Item = usize>,
+        all_near: bool,
+    ) -> [u64; 3] {
+        let (mut new, mut new_interior, mut new_near) = (0u64, 0u64, 0u64);
+        // The bits a revisited voxel has: observed, and near when near is counted apart.
+        let wanted = if all_near { 3 } else { 1 };
+        for at in voxels {
+            if self.seen.all(2 * at, wanted) {
+                continue;
+            }
+            if self.seen.set::<SHARED>(2 * at) {
+                new += 1;
+                new_interior += u64::from(self.interior.get(at));
+            }
+            if all_near {
+                new_near += u64::from(self.seen.set::<SHARED>(2 * at + 1));
             }
         }
         if !all_near {
