@@ -138,6 +138,59 @@ impl Fan {
         self.lanes.length_m[i]
     }
 
+    /// Is walk `i` set up in the fan's lanes (not left to `Dda::new`)? Only those go into
+    /// [`crate::Lanes`] straight from the fan, and only their [`Fan::end_voxel`],
+    /// [`Fan::moves`] and [`Fan::step_signs`] are read from the lanes.
+    #[inline]
+    pub fn in_lanes(&self, i: usize) -> bool {
+        assert!(i < self.len, "end {i} of a fan of {}", self.len);
+        self.start_ok && self.lanes.ok[i]
+    }
+
+    /// The voxel every walk of the fan starts in (`walk(i).voxel()` of a walk with voxels).
+    pub fn first_voxel(&self) -> glam::IVec3 {
+        glam::IVec3::from_array(self.first)
+    }
+
+    /// The voxel walk `i` ends in (`walk(i).end()`).
+    #[inline]
+    pub fn end_voxel(&self, i: usize) -> glam::IVec3 {
+        if !self.in_lanes(i) {
+            return self.walk(i).end();
+        }
+        let l = &self.lanes;
+        glam::IVec3::new(l.end[0][i], l.end[1][i], l.end[2][i])
+    }
+
+    /// The moves walk `i` makes (`walk(i).len_left() - 1` for a walk with voxels).
+    #[inline]
+    pub fn moves(&self, i: usize) -> u64 {
+        if !self.in_lanes(i) {
+            return self.walk(i).len_left().saturating_sub(1);
+        }
+        (0..3).map(|k| u64::from(self.lanes.remaining[k][i])).sum()
+    }
+
+    /// The step signs of walk `i` (`walk(i).step_signs()`).
+    #[inline]
+    pub fn step_signs(&self, i: usize) -> glam::IVec3 {
+        if !self.in_lanes(i) {
+            return self.walk(i).step_signs();
+        }
+        let l = &self.lanes;
+        glam::IVec3::new(l.step[0][i], l.step[1][i], l.step[2][i])
+    }
+
+    /// Walk `i`'s crossings, their steps and moves left per axis, as `Dda::new` sets them.
+    pub(crate) fn lane_state(&self, i: usize) -> ([f32; 3], [f32; 3], [u32; 3]) {
+        let l = &self.lanes;
+        (
+            [l.t_max[0][i], l.t_max[1][i], l.t_max[2][i]],
+            [l.t_delta[0][i], l.t_delta[1][i], l.t_delta[2][i]],
+            [l.remaining[0][i], l.remaining[1][i], l.remaining[2][i]],
+        )
+    }
+
     /// [`Self::lanes_kernel`] compiled for AVX2 (the same IEEE operations, so the same bits).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]

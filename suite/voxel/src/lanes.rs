@@ -9,7 +9,7 @@
 
 use std::array::from_fn;
 
-use crate::Dda;
+use crate::{Dda, Fan};
 
 /// Walks a [`Lanes`] steps at once (eight: one AVX2 register of `f32`).
 pub const LANES: usize = 8;
@@ -64,6 +64,66 @@ impl Lanes {
         self.left[lane] = left;
         self.index[lane] = index;
         true
+    }
+
+    /// Puts walk `i` of `fan` in lane `lane`, as [`Lanes::load`] puts `fan.walk(i)` (from its
+    /// first voxel, at linear index `index`), read straight from the fan's lanes. Returns false,
+    /// leaving the lane parked at `index`, for a walk the fan left to `Dda::new`
+    /// ([`Fan::in_lanes`]) or one of more than `u32::MAX` moves.
+    pub fn load_fan(
+        &mut self,
+        lane: usize,
+        fan: &Fan,
+        i: usize,
+        index: u32,
+        stride: [i64; 3],
+    ) -> bool {
+        let moves = fan.moves(i);
+        let (true, Ok(left)) = (fan.in_lanes(i), u32::try_from(moves)) else {
+            self.park(lane, index);
+            return false;
+        };
+        let (t_max, t_delta, remaining) = fan.lane_state(i);
+        for (k, &s) in stride.iter().enumerate() {
+            self.t_max[k][lane] = t_max[k];
+            self.t_delta[k][lane] = t_delta[k];
+            self.remaining[k][lane] = remaining[k];
+            self.stride[k][lane] = s as u32;
+        }
+        self.left[lane] = left;
+        self.index[lane] = index;
+        true
+    }
+
+    /// [`Dda::advance_to`]`(t[l])` in every lane `l` with a walk: each walk moves past every
+    /// face crossing below its `t` (none for a `t` of 0 or NaN), axis by axis (each axis's
+    /// crossings are its own running sums, so the order of the axes does not matter), its
+    /// index following.
+    pub fn advance_to(&mut self, t: &[f32; LANES]) {
+        let [mut tx, mut ty, mut tz] = self.t_max;
+        let [dx, dy, dz] = self.t_delta;
+        let [mut rx, mut ry, mut rz] = self.remaining;
+        let [sx, sy, sz] = self.stride;
+        let (mut left, mut index) = (self.left, self.index);
+        macro_rules! axis {
+            ($t:ident, $d:ident, $r:ident, $s:ident) => {
+                loop {
+                    let m: [u32; LANES] = from_fn(|l| mask(left[l] != 0) & mask($t[l] < t[l]));
+                    if m.iter().all(|&b| b == 0) {
+                        break;
+                    }
+                    index = from_fn(|l| index[l].wrapping_add($s[l] & m[l]));
+                    left = from_fn(|l| left[l].wrapping_sub(m[l] & 1));
+                    ($t, $r) = axis_move($t, $d, $r, m);
+                }
+            };
+        }
+        axis!(tx, dx, rx, sx);
+        axis!(ty, dy, ry, sy);
+        axis!(tz, dz, rz, sz);
+        self.t_max = [tx, ty, tz];
+        self.remaining = [rx, ry, rz];
+        (self.left, self.index) = (left, index);
     }
 
     /// Lane `lane` without a walk, repeating `index`.
@@ -242,6 +302,61 @@ mod tests {
                 prop_assert!(row[ends.len()..].iter().all(|&i| i == 7));
             }
             prop_assert_eq!(lanes.longest(), 0);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(1000))]
+        /// Lanes loaded from a fan and advanced walk as `Dda::new` and `Dda::advance_to` do:
+        /// the same voxels from the one reached, whatever each lane's parameter (none, NaN,
+        /// beyond the end); a walk the fan left to `Dda::new` does not load.
+        #[test]
+        fn lanes_from_a_fan_advance_as_the_walks_do(
+            a in pt(),
+            ends in proptest::collection::vec(prop_oneof![
+                9 => pt(),
+                1 => Just(Vec3::new(f32::NAN, 0.0, 0.0)),
+            ], 1..=LANES),
+            ts in proptest::collection::vec(prop_oneof![
+                Just(0.0f32), Just(f32::NAN), Just(1.5f32), 0.0..1.0f32, 0.0..0.2f32,
+            ], LANES),
+            h in prop_oneof![Just(0.2f32), 0.1..0.5f32],
+        ) {
+            let mut fan = Fan::new();
+            fan.set(a, &ends, h);
+            let mut lanes = Lanes::new();
+            let mut expected = Vec::new();
+            let mut t = [0.0f32; LANES];
+            for (l, &e) in ends.iter().enumerate() {
+                let mut walk = Dda::new(a, e, h);
+                let loaded = lanes.load_fan(l, &fan, l, linear(walk.voxel()), strides(&walk));
+                prop_assert_eq!(loaded, fan.in_lanes(l));
+                prop_assert_eq!(loaded, e.is_finite());
+                if !loaded {
+                    expected.push(vec![linear(walk.voxel())]);
+                    continue;
+                }
+                prop_assert_eq!(fan.end_voxel(l), walk.end());
+                prop_assert_eq!(fan.moves(l) + 1, walk.len_left());
+                prop_assert_eq!(fan.step_signs(l), walk.step_signs());
+                t[l] = ts[l];
+                walk.advance_to(ts[l]);
+                let mut voxels = vec![linear(walk.voxel())];
+                while walk.step().is_some() {
+                    voxels.push(linear(walk.voxel()));
+                }
+                expected.push(voxels);
+            }
+            lanes.advance_to(&t);
+            let rows = lanes.longest() as usize + 2;
+            let mut got = vec![[0u32; LANES]; rows];
+            lanes.run(&mut got);
+            for (l, voxels) in expected.iter().enumerate() {
+                let lane: Vec<u32> = got.iter().map(|row| row[l]).collect();
+                let last = *voxels.last().unwrap_or(&0);
+                let want: Vec<u32> = (0..rows).map(|n| voxels.get(n).copied().unwrap_or(last)).collect();
+                prop_assert_eq!(lane, want, "lane {}", l);
+            }
         }
     }
 }

@@ -19,22 +19,14 @@ const WALK_BATCH: usize = 64;
 /// Lockstep rows between bit-test passes ([`Coverage::walk_lanes`]).
 const LANE_ROWS: usize = 32;
 
-/// A ray queued for the lockstep walk: its walk, jumped, from the grid voxel of linear index
-/// `index`, a move along each axis changing it by `stride`.
-#[derive(Debug, Clone)]
-struct Queued {
-    walk: Dda,
-    index: u32,
-    stride: [i64; 3],
-}
-
 /// One thread's buffers for walking rays: the fan, the batch a walk runs ahead of its bit
 /// tests by, the queue of lockstep rays, the lanes and their rows.
 #[derive(Debug)]
 struct RayWork {
     fan: Fan,
     batch: [usize; WALK_BATCH],
-    queue: Vec<Queued>,
+    /// The fan's rays for the lockstep walk: (moves, saturated to 2^24) over the ray's place.
+    queue: Vec<u32>,
     lanes: Lanes,
     rows: [[u32; LANES]; LANE_ROWS],
 }
@@ -364,22 +356,27 @@ impl Coverage {
         } = work;
         fan.set(origin, ends, self.voxel_m);
         queue.clear();
-        // Lanes index the grid's voxels in u32.
-        let mut queue = (self.len() <= u32::MAX as usize).then_some(queue);
+        // Lanes index the grid's voxels in u32, from the grid voxel every walk starts in.
+        let start = self
+            .grid_voxel(fan.first_voxel())
+            .filter(|_| self.len() <= u32::MAX as usize);
+        let near_finite = self.near_m2.is_finite();
         let mut sum = [0; 3];
         for i in 0..fan.len() {
-            let [a, b, c] = self.walk::<SHARED>(
-                origin,
-                fan.walk(i),
-                fan.length_m(i),
-                seen_m,
-                batch,
-                queue.as_deref_mut(),
-            );
+            let length_m = fan.length_m(i);
+            if start.is_some()
+                && fan.in_lanes(i)
+                && (!near_finite || self.all_near(length_m))
+                && self.grid_voxel(fan.end_voxel(i)).is_some()
+            {
+                queue.push((fan.moves(i).min(0xff_ffff) as u32) << 8 | i as u32);
+                continue;
+            }
+            let [a, b, c] = self.walk::<SHARED>(origin, fan.walk(i), length_m, seen_m, batch);
             sum = [sum[0] + a, sum[1] + b, sum[2] + c];
         }
-        if let Some(queue) = queue {
-            let [a, b, c] = self.walk_lanes::<SHARED>(queue, lanes, rows);
+        if let Some(start) = start {
+            let [a, b, c] = self.walk_lanes::<SHARED>(fan, queue, start, seen_m, lanes, rows);
             sum = [sum[0] + a, sum[1] + b, sum[2] + c];
         }
         sum
@@ -390,46 +387,42 @@ impl Coverage {
         self.dims.x as usize * self.dims.y as usize * self.dims.z as usize
     }
 
-    /// Walks the queued rays [`LANES`] at a time in lockstep, longest first so that the walks
-    /// of a group end about together, and marks their voxels as [`Self::walk_inside`] does
-    /// (a voxel's bits do not depend on the order of the rays, nor on a lane repeating its
-    /// last voxel once its walk has ended).
+    /// Walks the queued rays of `fan` (inside the grid, from its voxel `start`) [`LANES`] at a
+    /// time in lockstep, longest first so that the walks of a group end about together, each
+    /// jumped its first `seen_m` [m] as [`Self::walk`] jumps it, and marks their voxels as
+    /// [`Self::walk_inside`] does (a voxel's bits do not depend on the order of the rays, nor on
+    /// a lane repeating its last voxel once its walk has ended).
     fn walk_lanes<const SHARED: bool>(
         &self,
-        queue: &[Queued],
+        fan: &Fan,
+        queue: &mut [u32],
+        start: UVec3,
+        seen_m: f32,
         lanes: &mut Lanes,
         rows: &mut [[u32; LANES]; LANE_ROWS],
     ) -> [u64; 3] {
-        // Longest first: (moves left, saturated to 2^24) over the ray's place in the queue.
-        let mut order = [0u32; FAN_WIDTH];
-        for (o, (k, q)) in order.iter_mut().zip(queue.iter().enumerate()) {
-            *o = (q.walk.len_left().min(0xff_ffff) as u32) << 8 | k as u32;
-        }
-        let order = &mut order[..queue.len()];
-        order.sort_unstable_by(|a, b| b.cmp(a));
+        queue.sort_unstable_by(|a, b| b.cmp(a));
+        let index = self.index(start) as u32;
         let all_near = self.near_m2.is_finite();
         let mut sum = [0; 3];
-        for group in order.chunks(LANES) {
-            let group = group.iter().map(|&o| &queue[(o & 0xff) as usize]);
-            let first = group.clone().next().map_or(0, |q| q.index);
-            let mut loaded = 0;
-            for (lane, q) in group.enumerate() {
-                loaded += 1;
-                if !lanes.load(lane, &q.walk, q.index, q.stride) {
-                    // Beyond u32 moves: walked alone (no grid holds such a ray).
-                    let at = self.unindex(q.index as usize);
-                    let [a, b, c] = self.walk_inside::<SHARED>(
-                        q.walk.clone(),
-                        at,
-                        all_near,
-                        &mut [0; WALK_BATCH],
-                    );
-                    sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+        for group in queue.chunks(LANES) {
+            let mut t = [0.0; LANES];
+            for (lane, &key) in group.iter().enumerate() {
+                let i = (key & 0xff) as usize;
+                let stride = self.strides(fan.step_signs(i));
+                // Always loads: the queue holds walks in the fan's lanes, of fewer moves than
+                // the grid has voxels.
+                lanes.load_fan(lane, fan, i, index, stride);
+                // Dda::advance_m's parameter (none for a stretch or a ray of no length).
+                let length_m = fan.length_m(i);
+                if seen_m > 0.0 && length_m > 0.0 {
+                    t[lane] = seen_m / length_m;
                 }
             }
-            for lane in loaded..LANES {
-                lanes.park(lane, first);
+            for lane in group.len()..LANES {
+                lanes.park(lane, index);
             }
+            lanes.advance_to(&t);
             let mut todo = lanes.longest() as usize + 1;
             while todo > 0 {
                 let n = todo.min(LANE_ROWS);
@@ -441,6 +434,13 @@ impl Coverage {
             }
         }
         sum
+    }
+
+    /// Is a ray `length_m` long near all along (every voxel it visits holds a point of it, so
+    /// its centre lies within half a voxel diagonal of it)?
+    fn all_near(&self, length_m: f32) -> bool {
+        let half_diagonal = 0.5 * 3f32.sqrt() * self.voxel_m;
+        self.near_m2.is_finite() && (length_m + half_diagonal).powi(2) <= self.near_m2
     }
 
     /// Has lattice voxel `v` every bit a walk inside the grid sets ([`Self::inside_bits`])?
@@ -467,13 +467,8 @@ impl Coverage {
         length_m: f32,
         seen_m: f32,
         batch: &mut [usize; WALK_BATCH],
-        queue: Option<&mut Vec<Queued>>,
     ) -> [u64; 3] {
-        // Every voxel the walk visits holds a point of the segment, so its centre lies within
-        // half a voxel diagonal of it: a ray that short is near all along, with no test.
-        let half_diagonal = 0.5 * 3f32.sqrt() * self.voxel_m;
-        let all_near =
-            self.near_m2.is_finite() && (length_m + half_diagonal).powi(2) <= self.near_m2;
+        let all_near = self.all_near(length_m);
         if walk.len_left() == 0 {
             // A segment with a non-finite end: no voxels (and `walk.voxel()` is none of them).
             return [0; 3];
@@ -490,18 +485,7 @@ impl Coverage {
                 let mut walk = walk;
                 walk.advance_m(seen_m, length_m);
                 let at = (start.as_ivec3() + (walk.voxel() - first)).as_uvec3();
-                match queue {
-                    Some(queue) => {
-                        let stride = self.strides(&walk);
-                        queue.push(Queued {
-                            walk,
-                            index: self.index(at) as u32,
-                            stride,
-                        });
-                        [0; 3]
-                    }
-                    None => self.walk_inside::<SHARED>(walk, at, all_near, batch),
-                }
+                self.walk_inside::<SHARED>(walk, at, all_near, batch)
             }
             _ => self.walk_clipped::<SHARED>(walk, a, inside, all_near),
         }
@@ -519,7 +503,7 @@ impl Coverage {
         all_near: bool,
         batch: &mut [usize; WALK_BATCH],
     ) -> [u64; 3] {
-        let stride = self.strides(&walk);
+        let stride = self.strides(walk.step_signs());
         let mut i = self.index(start) as i64;
         let mut sum = [0; 3];
         let mut done = false;
@@ -542,21 +526,11 @@ impl Coverage {
         sum
     }
 
-    /// The linear index change of a move of `walk` along each axis.
-    fn strides(&self, walk: &Dda) -> [i64; 3] {
-        let signs = walk.step_signs().as_i64vec3();
+    /// The linear index change of a move along each axis, of a walk with step `signs`.
+    fn strides(&self, signs: IVec3) -> [i64; 3] {
+        let signs = signs.as_i64vec3();
         let (dx, dy) = (i64::from(self.dims.x), i64::from(self.dims.y));
         [signs.x, signs.y * dx, signs.z * dx * dy]
-    }
-
-    /// The grid voxel of linear index `i`.
-    fn unindex(&self, i: usize) -> UVec3 {
-        let (dx, dy) = (self.dims.x as usize, self.dims.y as usize);
-        UVec3::new(
-            (i % dx) as u32,
-            (i / dx % dy) as u32,
-            (i / (dx * dy)) as u32,
-        )
     }
 
     /// Marks the grid voxels of linear indices `voxels` observed, and near when `all_near`
