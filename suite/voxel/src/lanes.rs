@@ -132,6 +132,11 @@ impl Lanes {
         self.index[lane] = index;
     }
 
+    /// The linear index of the voxel lane `lane` is in.
+    pub fn index(&self, lane: usize) -> u32 {
+        self.index[lane]
+    }
+
     /// Moves left in the lanes' longest walk.
     pub fn longest(&self) -> u32 {
         self.left.iter().copied().max().unwrap_or(0)
@@ -318,13 +323,22 @@ mod tests {
                 1 => Just(Vec3::new(f32::NAN, 0.0, 0.0)),
             ], 1..=LANES),
             ts in proptest::collection::vec(prop_oneof![
-                Just(0.0f32), Just(f32::NAN), Just(1.5f32), 0.0..1.0f32, 0.0..0.2f32,
+                Just(0.0f32), Just(f32::NAN), Just(1.5f32), Just(-0.5f32), Just(f32::INFINITY),
+                Just(f32::NEG_INFINITY), 0.0..1.0f32, 0.0..0.2f32,
             ], LANES),
             h in prop_oneof![Just(0.2f32), 0.1..0.5f32],
+            before in proptest::collection::vec(pt(), 0..=LANES),
         ) {
-            let mut fan = Fan::new();
-            fan.set(a, &ends, h);
+            // Lanes used before (the state a group leaves behind), reloaded or parked now.
             let mut lanes = Lanes::new();
+            let mut fan = Fan::new();
+            fan.set(a + Vec3::splat(0.3), &before, h);
+            for l in 0..before.len() {
+                lanes.load_fan(l, &fan, l, 5, [1, 2, 3]);
+            }
+            lanes.advance_to(&[0.3; LANES]);
+            lanes.run(&mut [[0; LANES]; 3]);
+            fan.set(a, &ends, h);
             let mut expected = Vec::new();
             let mut t = [0.0f32; LANES];
             for (l, &e) in ends.iter().enumerate() {
@@ -346,6 +360,9 @@ mod tests {
                     voxels.push(linear(walk.voxel()));
                 }
                 expected.push(voxels);
+            }
+            for l in ends.len()..LANES {
+                lanes.park(l, 9);
             }
             lanes.advance_to(&t);
             let rows = lanes.longest() as usize + 2;

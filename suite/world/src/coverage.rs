@@ -25,7 +25,8 @@ const LANE_ROWS: usize = 32;
 struct RayWork {
     fan: Fan,
     batch: [usize; WALK_BATCH],
-    /// The fan's rays for the lockstep walk: (moves, saturated to 2^24) over the ray's place.
+    /// The fan's rays for the lockstep walk: (moves, saturated at 2^24 - 1) over the ray's
+    /// place in the fan.
     queue: Vec<u32>,
     lanes: Lanes,
     rows: [[u32; LANES]; LANE_ROWS],
@@ -313,22 +314,28 @@ impl Coverage {
     /// number of newly observed voxels. Runs in parallel over rays; the result does not
     /// depend on the thread count.
     pub fn integrate(&mut self, origin: Vec3, ends: &[Vec3], parallel: bool) -> u64 {
+        self.integrate_by(origin, ends, parallel, true)
+    }
+
+    /// [`Self::integrate`], the rays inside the grid walked in lockstep when `lanes` (else each
+    /// alone: the scalar path the lanes must agree with, bit for bit).
+    fn integrate_by(&mut self, origin: Vec3, ends: &[Vec3], parallel: bool, lanes: bool) -> u64 {
         let this = &*self;
         // Every ray's first `seen_m` are through voxels this sweep cannot change: jump them.
         let seen_m = voxel::jump_start_m(origin, ends, this.voxel_m, |v| this.is_done(v));
         let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
-        // Rays go by fans: their walks set up together, then walked one by one.
+        // Rays go by fans: their walks set up together, then walked in lockstep or alone.
         let [new, new_interior, new_near] = if parallel {
             ends.par_chunks(FAN_WIDTH)
                 .with_min_len(512 / FAN_WIDTH)
                 .map_init(Box::<RayWork>::default, |work, rays| {
-                    this.walk_fan::<true>(origin, rays, seen_m, work)
+                    this.walk_fan::<true>(origin, rays, seen_m, lanes, work)
                 })
                 .reduce(|| [0; 3], add)
         } else {
             let mut work = Box::<RayWork>::default();
             ends.chunks(FAN_WIDTH)
-                .map(|rays| this.walk_fan::<false>(origin, rays, seen_m, &mut work))
+                .map(|rays| this.walk_fan::<false>(origin, rays, seen_m, lanes, &mut work))
                 .fold([0; 3], add)
         };
         self.observed_count += new;
@@ -338,13 +345,16 @@ impl Coverage {
     }
 
     /// [`Self::walk`] of the rays `origin → ends` (at most [`FAN_WIDTH`]), set up as a fan;
-    /// those inside the grid that set the same bits on every voxel (near all along, or no near
-    /// range counted: the common case) are queued and walked in lockstep ([`Self::walk_lanes`]).
+    /// with `lanes`, those inside the grid that set the same bits on every voxel (near all
+    /// along, or no near range counted: the common case) are queued and walked in lockstep
+    /// ([`Self::walk_lanes`]) instead. Grids of more than `u32::MAX` voxels (a 325 m cube at
+    /// 0.2 m) have no lanes: their rays all walk alone.
     fn walk_fan<const SHARED: bool>(
         &self,
         origin: Vec3,
         ends: &[Vec3],
         seen_m: f32,
+        lanes_on: bool,
         work: &mut RayWork,
     ) -> [u64; 3] {
         let RayWork {
@@ -359,7 +369,7 @@ impl Coverage {
         // Lanes index the grid's voxels in u32, from the grid voxel every walk starts in.
         let start = self
             .grid_voxel(fan.first_voxel())
-            .filter(|_| self.len() <= u32::MAX as usize);
+            .filter(|_| lanes_on && self.len() <= u32::MAX as usize);
         let near_finite = self.near_m2.is_finite();
         let mut sum = [0; 3];
         for i in 0..fan.len() {
@@ -391,7 +401,8 @@ impl Coverage {
     /// time in lockstep, longest first so that the walks of a group end about together, each
     /// jumped its first `seen_m` [m] as [`Self::walk`] jumps it, and marks their voxels as
     /// [`Self::walk_inside`] does (a voxel's bits do not depend on the order of the rays, nor on
-    /// a lane repeating its last voxel once its walk has ended).
+    /// a lane repeating its last voxel once its walk has ended, nor on the spare lanes of a
+    /// group repeating the first lane's voxel).
     fn walk_lanes<const SHARED: bool>(
         &self,
         fan: &Fan,
@@ -412,17 +423,19 @@ impl Coverage {
                 let stride = self.strides(fan.step_signs(i));
                 // Always loads: the queue holds walks in the fan's lanes, of fewer moves than
                 // the grid has voxels.
-                lanes.load_fan(lane, fan, i, index, stride);
+                let loaded = lanes.load_fan(lane, fan, i, index, stride);
+                debug_assert!(loaded, "a queued ray is in the fan's lanes");
                 // Dda::advance_m's parameter (none for a stretch or a ray of no length).
                 let length_m = fan.length_m(i);
                 if seen_m > 0.0 && length_m > 0.0 {
                     t[lane] = seen_m / length_m;
                 }
             }
-            for lane in group.len()..LANES {
-                lanes.park(lane, index);
-            }
             lanes.advance_to(&t);
+            // The spare lanes repeat the first lane's voxel (one it walks anyway).
+            for lane in group.len()..LANES {
+                lanes.park(lane, lanes.index(0));
+            }
             let mut todo = lanes.longest() as usize + 1;
             while todo > 0 {
                 let n = todo.min(LANE_ROWS);
@@ -491,10 +504,10 @@ impl Coverage {
         }
     }
 
-    /// [`Self::walk`] of a ray inside the grid, near all along or with no near range (the
-    /// common case), by linear index: one add per move. The walk runs ahead of the bit tests
-    /// by a batch of voxels: its branches mispredict often, and apart from them the loads of
-    /// a batch overlap.
+    /// [`Self::walk`] of a ray inside the grid, near all along or with no near range, by linear
+    /// index: one add per move (the lanes' work, for a ray that is not in them). The walk runs
+    /// ahead of the bit tests by a batch of voxels: its branches mispredict often, and apart
+    /// from them the loads of a batch overlap.
     #[inline(always)]
     fn walk_inside<const SHARED: bool>(
         &self,
@@ -748,16 +761,46 @@ mod tests {
         ends: &[Vec3],
         near_m: f32,
     ) -> Result<(), TestCaseError> {
+        let (seen, near_seen) = reference_voxels(cov, origin, ends, near_m * near_m);
         let [observed, interior, near] = reference_counts(cov, origin, ends, near_m * near_m);
         prop_assert_eq!(new, observed);
         prop_assert_eq!(cov.observed_count, observed);
         prop_assert_eq!(cov.observed_interior_count, interior);
         prop_assert_eq!(cov.near_count, near);
         prop_assert_eq!(cov.seen.count_even(), observed);
+        // Voxel for voxel: the observed bits, and the near bits where near is counted apart.
+        for i in 0..cov.len() {
+            prop_assert_eq!(
+                cov.seen.get(2 * i),
+                seen.contains(&i),
+                "observed bit of voxel {}",
+                i
+            );
+            if near_m.is_finite() {
+                prop_assert_eq!(
+                    cov.seen.get(2 * i + 1),
+                    near_seen.contains(&i),
+                    "near bit of voxel {}",
+                    i
+                );
+            }
+        }
         Ok(())
     }
 
     fn reference_counts(cov: &Coverage, origin: Vec3, ends: &[Vec3], near_m2: f32) -> [u64; 3] {
+        let (observed, near) = reference_voxels(cov, origin, ends, near_m2);
+        let interior = observed.iter().filter(|&&i| cov.interior.get(i)).count();
+        [observed.len() as u64, interior as u64, near.len() as u64]
+    }
+
+    /// The grid voxels the plain walks observe, and of them those within the near range.
+    fn reference_voxels(
+        cov: &Coverage,
+        origin: Vec3,
+        ends: &[Vec3],
+        near_m2: f32,
+    ) -> (HashSet<usize>, HashSet<usize>) {
         let (mut observed, mut near) = (HashSet::new(), HashSet::new());
         let half_diagonal = 0.5 * 3f32.sqrt() * cov.voxel_m;
         for &b in ends {
@@ -776,8 +819,7 @@ mod tests {
                 }
             }
         }
-        let interior = observed.iter().filter(|&&i| cov.interior.get(i)).count();
-        [observed.len() as u64, interior as u64, near.len() as u64]
+        (observed, near)
     }
 
     #[test]
@@ -858,6 +900,7 @@ mod tests {
             split in 0..24usize,
             near_m in prop_oneof![Just(f32::INFINITY), Just(0.5f32), Just(2.0), Just(50.0)],
             parallel in any::<bool>(),
+            lanes in any::<bool>(),
         ) {
             let mut cov = grid();
             if near_m.is_finite() {
@@ -865,8 +908,8 @@ mod tests {
             }
             // In two goes: the second walks voxels the first already counted.
             let split = split.min(ends.len());
-            let new = cov.integrate(origin, &ends[..split], parallel)
-                + cov.integrate(origin, &ends[split..], parallel);
+            let new = cov.integrate_by(origin, &ends[..split], parallel, lanes)
+                + cov.integrate_by(origin, &ends[split..], parallel, lanes);
             counts_are_the_plain_walks(&cov, new, origin, &ends, near_m)?;
         }
 
@@ -889,6 +932,7 @@ mod tests {
             fan_rays in proptest::collection::vec((0.0..6.3f32, -0.26..0.26f32, 0.05..6.0f32), 1..60),
             near_m in prop_oneof![Just(f32::INFINITY), Just(2.0f32), Just(50.0)],
             parallel in any::<bool>(),
+            lanes in any::<bool>(),
         ) {
             let mut cov = grid();
             if near_m.is_finite() {
@@ -932,7 +976,7 @@ mod tests {
             if !(fan && steep) {
                 prop_assert!(seen_m > 0.6, "the bubble left only {seen_m} m seen");
             }
-            let new = first + cov.integrate(origin, &ends, parallel);
+            let new = first + cov.integrate_by(origin, &ends, parallel, lanes);
             let all: Vec<Vec3> = bubble.iter().chain(&ends).copied().collect();
             counts_are_the_plain_walks(&cov, new, origin, &all, near_m)?;
         }
