@@ -28,12 +28,12 @@ pub struct Fan {
     start_ok: bool,
     first: [i32; 3],
     ends_m: [Vec3; FAN_WIDTH],
-    lanes: Lanes,
+    setup: Setup,
 }
 
-/// The per-end state of [`Dda::new`], one array per field and axis.
+/// The per-end state of [`Dda::new`], one lane array per field and axis.
 #[derive(Debug, Clone)]
-struct Lanes {
+struct Setup {
     ok: [bool; FAN_WIDTH],
     end: [[i32; FAN_WIDTH]; 3],
     step: [[i32; FAN_WIDTH]; 3],
@@ -53,7 +53,7 @@ impl Default for Fan {
             start_ok: false,
             first: [0; 3],
             ends_m: [Vec3::ZERO; FAN_WIDTH],
-            lanes: Lanes {
+            setup: Setup {
                 ok: [false; FAN_WIDTH],
                 end: [[0; FAN_WIDTH]; 3],
                 step: [[0; FAN_WIDTH]; 3],
@@ -112,8 +112,10 @@ impl Fan {
     /// len()`).
     #[inline]
     pub fn walk(&self, i: usize) -> Dda {
+        // Read field by field (the map walks every ray through here: building it from the
+        // lane getters measured 1.5-2% slower on integrate_scan).
         assert!(i < self.len, "end {i} of a fan of {}", self.len);
-        let l = &self.lanes;
+        let l = &self.setup;
         if !(self.start_ok && l.ok[i]) {
             return Dda::new(self.start_m, self.ends_m[i], self.voxel_m);
         }
@@ -135,7 +137,7 @@ impl Fan {
     #[inline]
     pub fn length_m(&self, i: usize) -> f32 {
         assert!(i < self.len, "end {i} of a fan of {}", self.len);
-        self.lanes.length_m[i]
+        self.setup.length_m[i]
     }
 
     /// Is walk `i` set up in the fan's lanes (not left to `Dda::new`)? Only those go into
@@ -144,7 +146,7 @@ impl Fan {
     #[inline]
     pub fn in_lanes(&self, i: usize) -> bool {
         assert!(i < self.len, "end {i} of a fan of {}", self.len);
-        self.start_ok && self.lanes.ok[i]
+        self.start_ok && self.setup.ok[i]
     }
 
     /// The voxel every walk of the fan starts in (`walk(i).voxel()` of a walk with voxels).
@@ -155,35 +157,51 @@ impl Fan {
     /// The voxel walk `i` ends in (`walk(i).end()`).
     #[inline]
     pub fn end_voxel(&self, i: usize) -> glam::IVec3 {
-        if !self.in_lanes(i) {
-            return self.walk(i).end();
+        if self.in_lanes(i) {
+            self.lane_end(i)
+        } else {
+            self.walk(i).end()
         }
-        let l = &self.lanes;
-        glam::IVec3::new(l.end[0][i], l.end[1][i], l.end[2][i])
     }
 
     /// The moves walk `i` makes (`walk(i).len_left() - 1` for a walk with voxels).
     #[inline]
     pub fn moves(&self, i: usize) -> u64 {
-        if !self.in_lanes(i) {
-            return self.walk(i).len_left().saturating_sub(1);
+        if self.in_lanes(i) {
+            (0..3).map(|k| u64::from(self.setup.remaining[k][i])).sum()
+        } else {
+            self.walk(i).len_left().saturating_sub(1)
         }
-        (0..3).map(|k| u64::from(self.lanes.remaining[k][i])).sum()
     }
 
     /// The step signs of walk `i` (`walk(i).step_signs()`).
     #[inline]
     pub fn step_signs(&self, i: usize) -> glam::IVec3 {
-        if !self.in_lanes(i) {
-            return self.walk(i).step_signs();
+        if self.in_lanes(i) {
+            self.lane_step(i)
+        } else {
+            self.walk(i).step_signs()
         }
-        let l = &self.lanes;
+    }
+
+    /// Lane `i`'s end voxel (an end in the lanes).
+    #[inline]
+    fn lane_end(&self, i: usize) -> glam::IVec3 {
+        let l = &self.setup;
+        glam::IVec3::new(l.end[0][i], l.end[1][i], l.end[2][i])
+    }
+
+    /// Lane `i`'s step signs (an end in the lanes).
+    #[inline]
+    fn lane_step(&self, i: usize) -> glam::IVec3 {
+        let l = &self.setup;
         glam::IVec3::new(l.step[0][i], l.step[1][i], l.step[2][i])
     }
 
     /// Walk `i`'s crossings, their steps and moves left per axis, as `Dda::new` sets them.
+    #[inline]
     pub(crate) fn lane_state(&self, i: usize) -> ([f32; 3], [f32; 3], [u32; 3]) {
-        let l = &self.lanes;
+        let l = &self.setup;
         (
             [l.t_max[0][i], l.t_max[1][i], l.t_max[2][i]],
             [l.t_delta[0][i], l.t_delta[1][i], l.t_delta[2][i]],
@@ -205,7 +223,7 @@ impl Fan {
     fn lanes_kernel(&mut self, pa: Vec3) {
         let (a, h) = (self.start_m, self.voxel_m);
         let ends = &self.ends_m;
-        let l = &mut self.lanes;
+        let l = &mut self.setup;
         l.ok = [true; FAN_WIDTH];
         let mut d2 = [0f32; FAN_WIDTH];
         for k in 0..3 {

@@ -50,20 +50,8 @@ impl Lanes {
     /// walk's voxels must all fit in `u32`, the stride carrying the move's sign). Returns false,
     /// leaving the lane parked at `index`, for a walk with more than `u32::MAX` moves left.
     pub fn load(&mut self, lane: usize, walk: &Dda, index: u32, stride: [i64; 3]) -> bool {
-        let Ok(left) = u32::try_from(walk.left) else {
-            self.park(lane, index);
-            return false;
-        };
-        for (k, &s) in stride.iter().enumerate() {
-            self.t_max[k][lane] = walk.t_max[k];
-            self.t_delta[k][lane] = walk.t_delta[k];
-            self.remaining[k][lane] = walk.remaining[k];
-            // Two's complement: adding the wrapped stride is subtracting for a negative one.
-            self.stride[k][lane] = s as u32;
-        }
-        self.left[lane] = left;
-        self.index[lane] = index;
-        true
+        let state = (walk.t_max, walk.t_delta, walk.remaining);
+        self.put(lane, state, walk.left, index, stride)
     }
 
     /// Puts walk `i` of `fan` in lane `lane`, as [`Lanes::load`] puts `fan.walk(i)` (from its
@@ -78,16 +66,32 @@ impl Lanes {
         index: u32,
         stride: [i64; 3],
     ) -> bool {
-        let moves = fan.moves(i);
-        let (true, Ok(left)) = (fan.in_lanes(i), u32::try_from(moves)) else {
+        if !fan.in_lanes(i) {
+            self.park(lane, index);
+            return false;
+        }
+        self.put(lane, fan.lane_state(i), fan.moves(i), index, stride)
+    }
+
+    /// A walk's crossings, their steps and moves left per axis, and its `moves` in all, into
+    /// lane `lane` (see [`Lanes::load`]).
+    fn put(
+        &mut self,
+        lane: usize,
+        (t_max, t_delta, remaining): ([f32; 3], [f32; 3], [u32; 3]),
+        moves: u64,
+        index: u32,
+        stride: [i64; 3],
+    ) -> bool {
+        let Ok(left) = u32::try_from(moves) else {
             self.park(lane, index);
             return false;
         };
-        let (t_max, t_delta, remaining) = fan.lane_state(i);
         for (k, &s) in stride.iter().enumerate() {
             self.t_max[k][lane] = t_max[k];
             self.t_delta[k][lane] = t_delta[k];
             self.remaining[k][lane] = remaining[k];
+            // Two's complement: adding the wrapped stride is subtracting for a negative one.
             self.stride[k][lane] = s as u32;
         }
         self.left[lane] = left;

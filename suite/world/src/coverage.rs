@@ -44,6 +44,11 @@ impl Default for RayWork {
     }
 }
 
+/// Counts (newly observed, of them interior, newly near) summed.
+fn add(a: [u64; 3], b: [u64; 3]) -> [u64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
 /// A dense bit grid of voxels over an axis-aligned box.
 #[derive(Debug)]
 struct BitGrid {
@@ -323,7 +328,6 @@ impl Coverage {
         let this = &*self;
         // Every ray's first `seen_m` are through voxels this sweep cannot change: jump them.
         let seen_m = voxel::jump_start_m(origin, ends, this.voxel_m, |v| this.is_done(v));
-        let add = |a: [u64; 3], b: [u64; 3]| [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
         // Rays go by fans: their walks set up together, then walked in lockstep or alone.
         let [new, new_interior, new_near] = if parallel {
             ends.par_chunks(FAN_WIDTH)
@@ -382,12 +386,16 @@ impl Coverage {
                 queue.push((fan.moves(i).min(0xff_ffff) as u32) << 8 | i as u32);
                 continue;
             }
-            let [a, b, c] = self.walk::<SHARED>(origin, fan.walk(i), length_m, seen_m, batch);
-            sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+            sum = add(
+                sum,
+                self.walk::<SHARED>(origin, fan.walk(i), length_m, seen_m, batch),
+            );
         }
         if let Some(start) = start {
-            let [a, b, c] = self.walk_lanes::<SHARED>(fan, queue, start, seen_m, lanes, rows);
-            sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+            sum = add(
+                sum,
+                self.walk_lanes::<SHARED>(fan, queue, start, seen_m, lanes, rows),
+            );
         }
         sum
     }
@@ -440,9 +448,10 @@ impl Coverage {
             while todo > 0 {
                 let n = todo.min(LANE_ROWS);
                 lanes.run(&mut rows[..n]);
-                let [a, b, c] =
-                    self.mark::<SHARED>(rows[..n].iter().flatten().map(|&i| i as usize), all_near);
-                sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+                sum = add(
+                    sum,
+                    self.mark::<SHARED>(rows[..n].iter().flatten().map(|&i| i as usize), all_near),
+                );
                 todo -= n;
             }
         }
@@ -533,8 +542,10 @@ impl Coverage {
                     }
                 }
             }
-            let [a, b, c] = self.mark::<SHARED>(batch[..n].iter().copied(), all_near);
-            sum = [sum[0] + a, sum[1] + b, sum[2] + c];
+            sum = add(
+                sum,
+                self.mark::<SHARED>(batch[..n].iter().copied(), all_near),
+            );
         }
         sum
     }
@@ -762,7 +773,8 @@ mod tests {
         near_m: f32,
     ) -> Result<(), TestCaseError> {
         let (seen, near_seen) = reference_voxels(cov, origin, ends, near_m * near_m);
-        let [observed, interior, near] = reference_counts(cov, origin, ends, near_m * near_m);
+        let interior = seen.iter().filter(|&&i| cov.interior.get(i)).count() as u64;
+        let (observed, near) = (seen.len() as u64, near_seen.len() as u64);
         prop_assert_eq!(new, observed);
         prop_assert_eq!(cov.observed_count, observed);
         prop_assert_eq!(cov.observed_interior_count, interior);
@@ -786,12 +798,6 @@ mod tests {
             }
         }
         Ok(())
-    }
-
-    fn reference_counts(cov: &Coverage, origin: Vec3, ends: &[Vec3], near_m2: f32) -> [u64; 3] {
-        let (observed, near) = reference_voxels(cov, origin, ends, near_m2);
-        let interior = observed.iter().filter(|&&i| cov.interior.get(i)).count();
-        [observed.len() as u64, interior as u64, near.len() as u64]
     }
 
     /// The grid voxels the plain walks observe, and of them those within the near range.
