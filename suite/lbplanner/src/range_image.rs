@@ -18,7 +18,9 @@
 //!   deg, 1/7000 of a column and 1/3500 of a row) for both azimuth and elevation, one shared
 //!   division, squared ranges compared (the square root is taken once per *cell*), selects and
 //!   float/bit arithmetic only, on per-batch coordinate arrays, so it vectorises; compiled for
-//!   AVX2 too and chosen at run time (the same IEEE operations, the same bits). Only points
+//!   AVX2 and AVX-512 too and the widest the CPU has chosen at run time (the same IEEE
+//!   operations, the same bits; AVX-512 took a third off both paths on the Xeon VM of
+//!   2026-12-23, `results/2026-12-23-vm-s16/`). Only points
 //!   within 1e-5 rad of a cell edge can land one cell off the exact f64 bin, below the
 //!   sensor's angular noise and the f32 rounding of rotated points anyway.
 //!
@@ -255,6 +257,59 @@ impl Motion {
     }
 }
 
+/// The vector extensions the kernels are also compiled for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Simd {
+    Plain,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    /// AVX-512 F, VL, BW and DQ.
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Simd {
+    /// The widest level this CPU runs.
+    fn best() -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx512() {
+                return Simd::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Simd::Avx2;
+            }
+        }
+        Simd::Plain
+    }
+
+    /// The levels this CPU runs, narrowest first (the tests run each).
+    #[cfg(test)]
+    fn available() -> Vec<Simd> {
+        #[allow(unused_mut)]
+        let mut levels = vec![Simd::Plain];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                levels.push(Simd::Avx2);
+            }
+            if has_avx512() {
+                levels.push(Simd::Avx512);
+            }
+        }
+        levels
+    }
+}
+
+/// Does the CPU have the AVX-512 features the kernels are compiled for?
+#[cfg(target_arch = "x86_64")]
+fn has_avx512() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+        && std::arch::is_x86_feature_detected!("avx512bw")
+        && std::arch::is_x86_feature_detected!("avx512dq")
+}
+
 /// Points processed per kernel batch (vectorised pass, then binning pass).
 const BATCH: usize = 256;
 
@@ -378,19 +433,39 @@ impl Projector {
     }
 
     /// Bins `points` (moved by `motion`, if any) into `cells`: squared range, nearest per cell,
-    /// trash at index `rows * cols`. On x86-64 CPUs with AVX2 the same code runs compiled for
-    /// it (twice the lanes; the same IEEE operations, so the same bits).
+    /// trash at index `rows * cols`. On x86-64 CPUs with AVX2 or AVX-512 the same code runs
+    /// compiled for it (more lanes; the same IEEE operations, so the same bits).
+    fn bin_by_angle(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
+        self.bin_by_angle_on(Simd::best(), points, motion, cells);
+    }
+
+    /// [`Self::bin_by_angle`] compiled for `simd`.
     // `unsafe` here (and in `bin_every_ray`): calling a function compiled for a CPU feature,
     // after checking that the CPU has it (the alternative, `-C target-cpu`, would bind the
     // binary to a CPU).
     #[allow(unsafe_code)]
-    fn bin_by_angle(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, the only feature `bin_avx2` is compiled for.
-            unsafe { self.bin_avx2(points, motion, cells) };
-            return;
+    fn bin_by_angle_on(
+        &self,
+        simd: Simd,
+        points: &[Vec3],
+        motion: Option<&Motion>,
+        cells: &mut [f32],
+    ) {
+        match simd {
+            // SAFETY (both): a `Simd` other than `Plain` is only made once the CPU is known to
+            // have its features (`Simd::available`).
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe { self.bin_avx512(points, motion, cells) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { self.bin_avx2(points, motion, cells) },
+            _ => self.bin_moved(points, motion, cells),
         }
+    }
+
+    /// [`Self::bin_moved`] compiled for AVX-512.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
+    fn bin_avx512(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
         self.bin_moved(points, motion, cells);
     }
 
@@ -472,7 +547,8 @@ impl Projector {
     /// groups, channel for channel (vectorised too), and one update per channel and run. The
     /// same points reach the same cells as by the scatter, so the image is the same, bit for
     /// bit (a minimum does not depend on the order it is taken in).
-    // As `bin_by_angle`: a function compiled for AVX2, called once the CPU is known to have it.
+    // As `bin_by_angle_on`: a function compiled for a CPU feature, called once the CPU is
+    // known to have it.
     #[allow(unsafe_code)]
     fn bin_every_ray(
         &self,
@@ -483,16 +559,33 @@ impl Projector {
         r2_m2: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, the only feature `runs_avx2` is compiled for.
-            unsafe { self.runs_avx2(points, table, runs, cells, r2_m2, by_angle) };
-        } else {
-            self.runs_kernel(points, table, runs, cells, r2_m2, by_angle);
+        let simd = Simd::best();
+        match simd {
+            // SAFETY (both): as in `bin_by_angle_on`.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe {
+                self.runs_avx512(points, table, runs, cells, r2_m2, by_angle)
+            },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { self.runs_avx2(points, table, runs, cells, r2_m2, by_angle) },
+            _ => self.runs_kernel(points, table, runs, cells, r2_m2, by_angle),
         }
-        #[cfg(not(target_arch = "x86_64"))]
+        self.bin_by_angle_on(simd, by_angle, None, cells);
+    }
+
+    /// [`Self::runs_kernel`] compiled for AVX-512.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
+    fn runs_avx512(
+        &self,
+        points: &[Vec3],
+        table: &RayTable,
+        runs: &[Run],
+        cells: &mut [f32],
+        r2_m2: &mut Vec<f32>,
+        by_angle: &mut Vec<Vec3>,
+    ) {
         self.runs_kernel(points, table, runs, cells, r2_m2, by_angle);
-        self.bin_by_angle(by_angle, None, cells);
     }
 
     /// [`Self::runs_kernel`] compiled for AVX2.
@@ -1152,10 +1245,16 @@ mod tests {
         );
         for m in [None, motion.as_ref()] {
             let n = 16 * 90 + 1;
-            let (mut a, mut b) = (vec![1e4f32; n], vec![1e4f32; n]);
-            proj.bin_by_angle(&points, m, &mut a);
+            let mut b = vec![1e4f32; n];
             proj.bin_moved(&points, m, &mut b);
-            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+            for simd in Simd::available() {
+                let mut a = vec![1e4f32; n];
+                proj.bin_by_angle_on(simd, &points, m, &mut a);
+                assert!(
+                    a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "{simd:?}"
+                );
+            }
         }
     }
 
