@@ -53,7 +53,9 @@ pub use labels::{
 };
 pub use model_info::{ModelInfo, TensorInfo, model_info};
 pub use planner::{LbConfig, LbError, LbPlanner};
-pub use policy::{Backend, Heads, ModelError, OnnxPolicy, PolicyOutputs};
+pub use policy::{
+    Backend, Heads, ModelError, OnnxPolicy, PINNED_TRACT_ISA, PolicyOutputs, pin_tract_kernels,
+};
 pub use range_image::{
     ConfigError, Projector, RangeImage, RangeImageConfig, WINDOW_LEN, Window, column_of_azimuth,
     project, row_of_elevation,

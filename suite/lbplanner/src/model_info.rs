@@ -99,6 +99,7 @@ pub fn model_info(path: &Path) -> Result<ModelInfo, ModelError> {
             source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
         });
     }
+    crate::policy::pin_tract_kernels();
     let onnx = tract_onnx::onnx();
     let proto = onnx.proto_model_for_path(path).map_err(|e| load(&e))?;
     let graph = proto

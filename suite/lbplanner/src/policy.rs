@@ -292,6 +292,7 @@ impl OnnxPolicy {
             path: path.to_path_buf(),
             message: e.to_string(),
         };
+        pin_tract_kernels();
         let mut proto = check_declared(bytes, path)?;
         // Flight: the graph without the reconstruction output (the engines drop the nodes no
         // remaining output needs). Only where decoding and re-encoding the file loses nothing:
@@ -471,6 +472,25 @@ fn check_side(side: &Side, found: &[TensorInfo], path: &Path) -> Result<(), Mode
     Ok(())
 }
 
+/// The x86-64 features tract's kernels are chosen without (see [`pin_tract_kernels`]).
+pub const PINNED_TRACT_ISA: &str = "-avx512f,-avx512vnni,-avx512fp16,-avxvnni,-amx-int8,-amx-bf16";
+
+/// Pins tract's matrix kernels to one tier on every x86-64 CPU with AVX2 and FMA, so a policy's
+/// flight is the same on any of them. tract picks its kernels by the CPU it runs on, and its
+/// AVX-512 ones sum in another order: the outputs then differ in their last bits, and a
+/// flight diverges (`lb` on the T, seed 1, was 62 paths on a Xeon with AVX-512 and 93 on an
+/// EPYC without; with the pin, 93 on both). The pin is tract's `TRACT_CPU_ISA` knob, without
+/// [`PINNED_TRACT_ISA`], set before tract first probes the CPU; a `TRACT_CPU_ISA` the user
+/// set is left as it is. Idempotent; called before every model load.
+pub fn pin_tract_kernels() {
+    static PIN: std::sync::Once = std::sync::Once::new();
+    PIN.call_once(|| {
+        if std::env::var_os("TRACT_CPU_ISA").is_none() {
+            tract_onnx::tract_core::knobs::set_str("TRACT_CPU_ISA", PINNED_TRACT_ISA);
+        }
+    });
+}
+
 /// Checks the inputs and outputs the file declares against the contract, before any engine
 /// analyses the graph (whose errors would name an inner node rather than the contract).
 fn check_declared(bytes: &[u8], path: &Path) -> Result<tract_onnx::pb::ModelProto, ModelError> {
@@ -569,4 +589,26 @@ fn check_contract(session: &Session, path: &Path, pruned: bool) -> Result<(), Mo
         &outputs,
         path,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// After the pin tract's kernels are chosen from a feature set without AVX-512 (unless
+    /// the environment names its own), whatever the CPU has.
+    #[test]
+    fn tract_kernels_are_pinned_below_avx512() {
+        use tract_onnx::tract_core::internal::tract_linalg::isa::{Isa, native};
+        pin_tract_kernels();
+        if std::env::var_os("TRACT_CPU_ISA").is_none() {
+            for isa in [
+                Isa::X86_64Avx512f,
+                Isa::X86_64Avx512Vnni,
+                Isa::X86_64AmxBf16,
+            ] {
+                assert!(!native().has(isa), "{}", isa.name());
+            }
+        }
+    }
 }
