@@ -475,20 +475,25 @@ fn check_side(side: &Side, found: &[TensorInfo], path: &Path) -> Result<(), Mode
 /// The x86-64 features tract's kernels are chosen without (see [`pin_tract_kernels`]).
 pub const PINNED_TRACT_ISA: &str = "-avx512f,-avx512vnni,-avx512fp16,-avxvnni,-amx-int8,-amx-bf16";
 
-/// Pins tract's matrix kernels to one tier on every x86-64 CPU with AVX2 and FMA, so a policy's
-/// flight is the same on any of them. tract picks its kernels by the CPU it runs on, and its
-/// AVX-512 ones sum in another order: the outputs then differ in their last bits, and a
-/// flight diverges (`lb` on the T, seed 1, was 62 paths on a Xeon with AVX-512 and 93 on an
-/// EPYC without; with the pin, 93 on both). The pin is tract's `TRACT_CPU_ISA` knob, without
-/// [`PINNED_TRACT_ISA`], set before tract first probes the CPU; a `TRACT_CPU_ISA` the user
-/// set is left as it is. Idempotent; called before every model load.
+/// Pins tract's matrix kernels to one tier on x86-64 CPUs with AVX2 and FMA, so a policy
+/// flies the same on them. tract picks its kernels by the CPU it runs on, and its AVX-512
+/// ones sum in another order: the outputs then differ in their last bits, and a flight
+/// diverges (`lb` on the T, seed 1, flew 62 paths on a Xeon with AVX-512 and 93 on an EPYC
+/// without; with the pin, 93 on both). Within the pinned tier tract still picks a tile by
+/// the CPU's vendor; that choice gave the same flights on the Xeon and the EPYC measured, which
+/// is all this claims. The pin is tract's `TRACT_CPU_ISA` knob, without [`PINNED_TRACT_ISA`],
+/// set before tract first probes the CPU (every model load here calls this first); a
+/// `TRACT_CPU_ISA` the user set is left as it is. Idempotent. Nothing to pin off x86-64.
 pub fn pin_tract_kernels() {
-    static PIN: std::sync::Once = std::sync::Once::new();
-    PIN.call_once(|| {
-        if std::env::var_os("TRACT_CPU_ISA").is_none() {
-            tract_onnx::tract_core::knobs::set_str("TRACT_CPU_ISA", PINNED_TRACT_ISA);
-        }
-    });
+    #[cfg(target_arch = "x86_64")]
+    {
+        static PIN: std::sync::Once = std::sync::Once::new();
+        PIN.call_once(|| {
+            if std::env::var_os("TRACT_CPU_ISA").is_none() {
+                tract_onnx::tract_core::knobs::set_str("TRACT_CPU_ISA", PINNED_TRACT_ISA);
+            }
+        });
+    }
 }
 
 /// Checks the inputs and outputs the file declares against the contract, before any engine
@@ -591,7 +596,7 @@ fn check_contract(session: &Session, path: &Path, pruned: bool) -> Result<(), Mo
     )
 }
 
-#[cfg(test)]
+#[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::*;
 

@@ -257,58 +257,66 @@ impl Motion {
     }
 }
 
-/// The vector extensions the kernels are also compiled for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Simd {
-    Plain,
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    /// AVX-512 F, VL, BW and DQ.
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
+/// The vector extensions the kernels are also compiled for, as levels only detection makes.
+mod simd {
+    /// A level of [`Simd`] the CPU was found to have: only this module makes one, so a
+    /// `Simd` other than `Plain` always names features the CPU has.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub(super) struct Detected(());
 
-impl Simd {
-    /// The widest level this CPU runs.
-    fn best() -> Simd {
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub(super) enum Simd {
+        Plain,
         #[cfg(target_arch = "x86_64")]
-        {
-            if has_avx512() {
-                return Simd::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Simd::Avx2;
-            }
-        }
-        Simd::Plain
+        Avx2(Detected),
+        /// AVX-512 F, VL, BW and DQ.
+        #[cfg(target_arch = "x86_64")]
+        Avx512(Detected),
     }
 
-    /// The levels this CPU runs, narrowest first (the tests run each).
-    #[cfg(test)]
-    fn available() -> Vec<Simd> {
-        #[allow(unused_mut)]
-        let mut levels = vec![Simd::Plain];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                levels.push(Simd::Avx2);
+    impl Simd {
+        /// The widest level this CPU runs.
+        pub(super) fn best() -> Simd {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if has_avx512() {
+                    return Simd::Avx512(Detected(()));
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    return Simd::Avx2(Detected(()));
+                }
             }
-            if has_avx512() {
-                levels.push(Simd::Avx512);
-            }
+            Simd::Plain
         }
-        levels
+
+        /// The levels this CPU runs, narrowest first (the tests run each).
+        #[cfg(test)]
+        pub(super) fn available() -> Vec<Simd> {
+            #[allow(unused_mut)]
+            let mut levels = vec![Simd::Plain];
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    levels.push(Simd::Avx2(Detected(())));
+                }
+                if has_avx512() {
+                    levels.push(Simd::Avx512(Detected(())));
+                }
+            }
+            levels
+        }
+    }
+
+    /// Does the CPU have the AVX-512 features the kernels are compiled for?
+    #[cfg(target_arch = "x86_64")]
+    fn has_avx512() -> bool {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+            && std::arch::is_x86_feature_detected!("avx512dq")
     }
 }
-
-/// Does the CPU have the AVX-512 features the kernels are compiled for?
-#[cfg(target_arch = "x86_64")]
-fn has_avx512() -> bool {
-    std::arch::is_x86_feature_detected!("avx512f")
-        && std::arch::is_x86_feature_detected!("avx512vl")
-        && std::arch::is_x86_feature_detected!("avx512bw")
-        && std::arch::is_x86_feature_detected!("avx512dq")
-}
+use simd::Simd;
 
 /// Points processed per kernel batch (vectorised pass, then binning pass).
 const BATCH: usize = 256;
@@ -452,12 +460,12 @@ impl Projector {
         cells: &mut [f32],
     ) {
         match simd {
-            // SAFETY (both): a `Simd` other than `Plain` is only made once the CPU is known to
-            // have its features (`Simd::available`).
+            // SAFETY (both): a `Simd` other than `Plain` holds a `Detected`, which only the
+            // detection in `simd` makes, for features the CPU has.
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => unsafe { self.bin_avx512(points, motion, cells) },
+            Simd::Avx512(_) => unsafe { self.bin_avx512(points, motion, cells) },
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { self.bin_avx2(points, motion, cells) },
+            Simd::Avx2(_) => unsafe { self.bin_avx2(points, motion, cells) },
             _ => self.bin_moved(points, motion, cells),
         }
     }
@@ -563,11 +571,11 @@ impl Projector {
         match simd {
             // SAFETY (both): as in `bin_by_angle_on`.
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => unsafe {
+            Simd::Avx512(_) => unsafe {
                 self.runs_avx512(points, table, runs, cells, r2_m2, by_angle)
             },
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { self.runs_avx2(points, table, runs, cells, r2_m2, by_angle) },
+            Simd::Avx2(_) => unsafe { self.runs_avx2(points, table, runs, cells, r2_m2, by_angle) },
             _ => self.runs_kernel(points, table, runs, cells, r2_m2, by_angle),
         }
         self.bin_by_angle_on(simd, by_angle, None, cells);
@@ -1247,6 +1255,8 @@ mod tests {
             let n = 16 * 90 + 1;
             let mut b = vec![1e4f32; n];
             proj.bin_moved(&points, m, &mut b);
+            // The episodes' level is the widest the tests run.
+            assert_eq!(Simd::available().last(), Some(&Simd::best()));
             for simd in Simd::available() {
                 let mut a = vec![1e4f32; n];
                 proj.bin_by_angle_on(simd, &points, m, &mut a);
