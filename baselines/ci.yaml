@@ -1,6 +1,6 @@
 # The runs CI's gate accepts; rewrite with `tunnelbench gate RESULTS --update`.
 commits:
-- cf4c266d65314bd9d2e622d4c0fe3d82da616f8a
+- d4bb1c56eb8b03ad6b9fd94b0ab201c06e8a8824
 builds:
 - debug opt-level 1, clippy-driver (MIR unoptimised)
 command: >-
@@ -56,9 +56,9 @@ timing_ratios:
   seed: 2
   slow: gb
   fast: lb
-  ratio: 27.80573796598983
+  ratio: 19.69321176901756
 - scenario: t-junction
   seed: 1
   slow: gb
   fast: lb
-  ratio: 33.04966123559088
+  ratio: 14.621258204969848
