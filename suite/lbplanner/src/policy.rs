@@ -610,6 +610,9 @@ mod tests {
             for isa in [
                 Isa::X86_64Avx512f,
                 Isa::X86_64Avx512Vnni,
+                Isa::X86_64Avx512Fp16,
+                Isa::X86_64AvxVnni,
+                Isa::X86_64AmxInt8,
                 Isa::X86_64AmxBf16,
             ] {
                 assert!(!native().has(isa), "{}", isa.name());
