@@ -254,6 +254,28 @@ pub fn dda(a: Vec3, b: Vec3, voxel_m: f32, mut visit: impl FnMut(IVec3) -> bool)
     }
 }
 
+/// Whether the segment `a → b` [m] touches lattice voxel `v` (edge `voxel_m` [m]), its closed
+/// box grown by `eps_m` [m] on every side (a slab test): the law the walks are tested by, a
+/// walk never visiting a voxel the segment does not touch.
+pub fn segment_touches(a: Vec3, b: Vec3, v: IVec3, voxel_m: f32, eps_m: f32) -> bool {
+    let lo = v.as_vec3() * voxel_m - Vec3::splat(eps_m);
+    let hi = (v + IVec3::ONE).as_vec3() * voxel_m + Vec3::splat(eps_m);
+    let d = b - a;
+    let (mut t0, mut t1) = (0.0f32, 1.0f32);
+    for k in 0..3 {
+        if d[k] == 0.0 {
+            if a[k] < lo[k] || a[k] > hi[k] {
+                return false;
+            }
+        } else {
+            let (ta, tb) = ((lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]);
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+        }
+    }
+    t0 <= t1
+}
+
 /// Distance [m] beyond the rounding of a walk's face crossings, for [`done_radius_m`] and
 /// [`Dda::advance_to`]: a voxel a walk enters before crossing parameter `t` holds a segment
 /// point within it of `a + t (b - a)`. A twentieth of a voxel: the walk's own test holds it to
@@ -375,29 +397,6 @@ mod tests {
             true
         });
         out
-    }
-
-    /// Slab test of the segment against the voxel's box grown by `eps` [m].
-    fn segment_touches(a: Vec3, b: Vec3, v: IVec3, s: f32, eps: f32) -> bool {
-        let lo = v.as_vec3() * s - Vec3::splat(eps);
-        let hi = (v + IVec3::ONE).as_vec3() * s + Vec3::splat(eps);
-        let d = b - a;
-        let (mut t0, mut t1) = (0.0f32, 1.0f32);
-        for k in 0..3 {
-            if d[k] == 0.0 {
-                if a[k] < lo[k] || a[k] > hi[k] {
-                    return false;
-                }
-            } else {
-                let (mut ta, mut tb) = ((lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]);
-                if ta > tb {
-                    std::mem::swap(&mut ta, &mut tb);
-                }
-                t0 = t0.max(ta);
-                t1 = t1.min(tb);
-            }
-        }
-        t0 <= t1
     }
 
     fn in_grown_voxel(p: Vec3, v: IVec3, s: f32, eps: f32) -> bool {

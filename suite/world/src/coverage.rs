@@ -720,6 +720,53 @@ mod tests {
             .collect()
     }
 
+    /// Whether the segment a-b touches grid voxel `i`'s closed box, grown by 1e-4 m for the
+    /// rounding of an f32 walk.
+    fn touches(cov: &Coverage, i: usize, a: Vec3, b: Vec3) -> bool {
+        let (nx, ny) = (cov.dims.x as usize, cov.dims.y as usize);
+        let g = IVec3::new(
+            (i % nx) as i32,
+            ((i / nx) % ny) as i32,
+            (i / (nx * ny)) as i32,
+        );
+        voxel::segment_touches(a, b, g + cov.origin_voxel, cov.voxel_m, 1e-4)
+    }
+
+    #[test]
+    fn the_touch_test_sees_a_corner_and_nothing_beyond() {
+        let cov = grid();
+        let index = |v: IVec3| cov.index((v - cov.origin_voxel).as_uvec3());
+        // Through the corner (0.2, 0.2) of lattice voxels (0,0) and (1,1) in z-layer 0.
+        let (a, b) = (Vec3::new(0.1, 0.3, 0.1), Vec3::new(0.3, 0.1, 0.1));
+        assert!(touches(&cov, index(IVec3::new(0, 0, 0)), a, b));
+        assert!(touches(&cov, index(IVec3::new(1, 1, 0)), a, b));
+        assert!(!touches(&cov, index(IVec3::new(1, 1, 1)), a, b));
+        let b = Vec3::new(0.3, 0.11, 0.1);
+        assert!(!touches(&cov, index(IVec3::new(0, 0, 0)), a, b));
+    }
+
+    /// The case that failed CI once under a cap of two extra voxels: slope 2/5 in y-z through
+    /// four lattice corners, where the walk marks one corner-touched voxel at each.
+    #[test]
+    fn a_segment_through_lattice_corners_marks_only_voxels_it_touches() {
+        let (a, b) = (
+            Vec3::new(0.0, 3.3239205, 1.8495687),
+            Vec3::new(0.0, -0.8029819, 0.19884159),
+        );
+        let mut cov = grid();
+        cov.integrate(a, &[b], false);
+        let reference = dense(&cov, a, b);
+        let marked: Vec<usize> = (0..cov.len()).filter(|&i| cov.seen.get(2 * i)).collect();
+        assert!(reference.iter().all(|i| marked.contains(i)));
+        let extra: Vec<_> = marked.iter().filter(|i| !reference.contains(i)).collect();
+        assert_eq!(
+            extra.len(),
+            4,
+            "one corner voxel at each of the four corners"
+        );
+        assert!(extra.iter().all(|&&i| touches(&cov, i, a, b)));
+    }
+
     fn pt() -> impl Strategy<Value = Vec3> {
         (-1.0..7.0f32, -1.0..5.0f32, -1.0..4.0f32).prop_map(|(x, y, z)| Vec3::new(x, y, z))
     }
@@ -862,12 +909,15 @@ mod tests {
                 (0..cov.dims.x as usize * cov.dims.y as usize * cov.dims.z as usize)
                     .filter(|&i| cov.seen.get(2 * i))
                     .collect();
-            // Dense sampling can miss a voxel the segment only clips at a corner; DDA never
-            // marks a voxel the segment does not touch.
+            // Dense sampling (a step of at most 0.6 mm) can miss a voxel the segment only
+            // clips, at a corner or an edge or along less than a step (a segment through
+            // lattice corners touches one at each); DDA never marks a voxel the segment does
+            // not touch.
             let missed: Vec<_> = reference.difference(&marked).collect();
             prop_assert!(missed.is_empty(), "DDA missed {missed:?}");
-            let extra = marked.difference(&reference).count();
-            prop_assert!(extra <= 2, "{extra} voxels beyond the dense reference");
+            for &i in marked.difference(&reference) {
+                prop_assert!(touches(&cov, i, a, b), "voxel {i} is off the segment");
+            }
         }
 
         /// The one-walk law: on any segment, the ground truth marks exactly the voxels of the
