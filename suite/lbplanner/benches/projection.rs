@@ -62,6 +62,20 @@ fn projection(c: &mut Criterion) {
     c.bench_function("project_28800_moved", |b| {
         b.iter(|| proj.project_scan(black_box(&scan), black_box(&current)))
     });
+    // The same with every 10th ray silent (the lanes shift off their lasers at each gap): a
+    // bad case for the angle kernel's lane runs.
+    let mut gaps = scan.clone();
+    gaps.points_body = scan
+        .points_body
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| i % 10 != 3)
+        .map(|(_, p)| *p)
+        .collect();
+    gaps.rays = None;
+    c.bench_function("project_moved_tenth_of_rays_silent", |b| {
+        b.iter(|| proj.project_scan(black_box(&gaps), black_box(&current)))
+    });
     // The newest scan in a window: binned by its rays (the table is built on the first call).
     let mut window = Window::new(RangeImageConfig::default()).unwrap();
     window.push(Arc::new(scan.clone()));

@@ -24,11 +24,25 @@
 //!   within 1e-5 rad of a cell edge can land one cell off the exact f64 bin, below the
 //!   sensor's angular noise and the f32 rounding of rotated points anyway.
 //!
-//! The angle kernel ends in a scalar scatter of each point's squared range into its cell
-//! (about 1 ns per point on the 2-core development VM). A scan with a return on every ray, in
-//! ray order (the simulator's underground), skips the scatter on the by-ray path: the table cuts
-//! the rays into runs of laser groups that share their cells, and a vectorised minimum per
-//! channel over each run replaces it (module `ray_table`). Figures: BENCHMARKS.md.
+//! Each point's squared range must reach its cell, and a scalar scatter of every point cost
+//! about 1 ns per point on the 2-core development VM. A VLP-16 scan with a return on every
+//! ray, in ray order (the simulator's underground: 28,800 of 28,800 rays return in the eval
+//! worlds), avoids most of it on both paths:
+//!
+//! - The angle kernel compiled for AVX-512 keeps 16 lane runs, one per VLP-16 laser: a lane
+//!   holds its cell and nearest range while chunk after chunk of 16 points lands in the same
+//!   cells lane for lane, and writes the cell when its laser moves on (a fifth off a moved
+//!   scan on the Xeon VM, `results/2026-12-23-vm-s17/`). With AVX2 on the EPYC VM they did
+//!   not pay (`results/2026-12-24-vm-s18/`), so that level and the plain one scatter point
+//!   by point. Where a batch's points seldom repeat the cell of the point a chunk before
+//!   (rays missing, other sensors), it goes point by point too: the lanes would cost more
+//!   there (1.4x on a moved scan with every tenth ray silent). The image is the same either
+//!   way.
+//! - The by-ray path skips the per-point cell update: the table cuts the rays into runs of
+//!   laser groups that share their cells, and a vectorised minimum per channel over each run
+//!   replaces it (module `ray_table`). A scan with rays missing is scattered per point.
+//!
+//! Figures: BENCHMARKS.md.
 
 use std::collections::VecDeque;
 use std::f64::consts::{PI, TAU};
@@ -91,8 +105,9 @@ impl RangeImageConfig {
         if self.cols < 1 {
             return bad("cols", "must be at least 1");
         }
-        if self.rows.saturating_mul(self.cols) >= 1 << 24 {
-            return bad("rows", "times cols must be below 2^24");
+        // The kernel's float-to-index steps are exact below 2^23, the trash index included.
+        if self.rows.saturating_mul(self.cols) >= 1 << 23 {
+            return bad("rows", "times cols must be below 2^23");
         }
         if !(self.elevation_min_deg >= -90.0) {
             return bad("elevation_min_deg", "must be >= -90");
@@ -289,6 +304,18 @@ mod simd {
             Simd::Plain
         }
 
+        /// Whether the angle kernel's lane runs pay at this level. Measured with the same
+        /// bench binaries alternated: a fifth off a scan with AVX-512 (the Xeon VM,
+        /// `results/2026-12-23-vm-s17/`), but with AVX2 on the EPYC VM 8% slower on a scan
+        /// and no faster on a moved one (`results/2026-12-24-vm-s18/`).
+        pub(super) fn lane_runs_pay(self) -> bool {
+            #[cfg(target_arch = "x86_64")]
+            if let Simd::Avx512(_) = self {
+                return true;
+            }
+            false
+        }
+
         /// The levels this CPU runs, narrowest first (the tests run each).
         #[cfg(test)]
         pub(super) fn available() -> Vec<Simd> {
@@ -320,6 +347,10 @@ use simd::Simd;
 
 /// Points processed per kernel batch (vectorised pass, then binning pass).
 const BATCH: usize = 256;
+const _: () = assert!(
+    BATCH.is_multiple_of(LANES),
+    "lanes stay aligned from batch to batch"
+);
 
 /// 2^23: adding it to a float in [0, 2^23) rounds it to an integer held in the mantissa.
 const MAGIC: f32 = 8_388_608.0;
@@ -335,6 +366,39 @@ fn floor_small(u: f32) -> f32 {
 #[inline(always)]
 fn small_to_u32(f: f32) -> u32 {
     (f + MAGIC).to_bits().wrapping_sub(MAGIC.to_bits())
+}
+
+/// Defines `fn $on(&self, simd: Simd, args)`: the `#[inline(always)]` kernel `$kernel`
+/// compiled for `simd`, through one `#[target_feature]` function per level with the kernel
+/// inlined into it (the same IEEE operations at every level, so the same bits).
+macro_rules! compiled_for_each_level {
+    ($(#[$doc:meta])* fn $on:ident => $kernel:ident($($arg:ident: $ty:ty),* $(,)?)) => {
+        $(#[$doc])*
+        // `unsafe`: calling a function compiled for CPU features, once detection has shown
+        // the CPU has them (the alternative, `-C target-cpu`, would bind the binary to a CPU).
+        #[allow(unsafe_code, clippy::too_many_arguments)]
+        fn $on(&self, simd: Simd, $($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
+            fn avx512(projector: &Projector, $($arg: $ty),*) {
+                projector.$kernel($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            fn avx2(projector: &Projector, $($arg: $ty),*) {
+                projector.$kernel($($arg),*)
+            }
+            match simd {
+                // SAFETY (both): a `Simd` other than `Plain` holds a `Detected`, which only
+                // the detection in `simd` makes, for features the CPU has.
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx512(_) => unsafe { avx512(self, $($arg),*) },
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx2(_) => unsafe { avx2(self, $($arg),*) },
+                _ => self.$kernel($($arg),*),
+            }
+        }
+    };
 }
 
 /// A validated configuration with the projection constants precomputed.
@@ -444,60 +508,48 @@ impl Projector {
     /// trash at index `rows * cols`. On x86-64 CPUs with AVX2 or AVX-512 the same code runs
     /// compiled for it (more lanes; the same IEEE operations, so the same bits).
     fn bin_by_angle(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
-        self.bin_by_angle_on(Simd::best(), points, motion, cells);
+        let simd = Simd::best();
+        self.bin_by_angle_on(simd, simd.lane_runs_pay(), points, motion, cells);
     }
 
-    /// [`Self::bin_by_angle`] compiled for `simd`.
-    // `unsafe` here (and in `bin_every_ray`): calling a function compiled for a CPU feature,
-    // after checking that the CPU has it (the alternative, `-C target-cpu`, would bind the
-    // binary to a CPU).
-    #[allow(unsafe_code)]
-    fn bin_by_angle_on(
-        &self,
-        simd: Simd,
-        points: &[Vec3],
-        motion: Option<&Motion>,
-        cells: &mut [f32],
-    ) {
-        match simd {
-            // SAFETY (both): a `Simd` other than `Plain` holds a `Detected`, which only the
-            // detection in `simd` makes, for features the CPU has.
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx512(_) => unsafe { self.bin_avx512(points, motion, cells) },
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx2(_) => unsafe { self.bin_avx2(points, motion, cells) },
-            _ => self.bin_moved(points, motion, cells),
-        }
-    }
-
-    /// [`Self::bin_moved`] compiled for AVX-512.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
-    fn bin_avx512(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
-        self.bin_moved(points, motion, cells);
-    }
-
-    /// [`Self::bin_moved`] compiled for AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn bin_avx2(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
-        self.bin_moved(points, motion, cells);
+    compiled_for_each_level! {
+        /// [`Self::bin_by_angle`] compiled for `simd`, with lane runs where `lane_runs` and a
+        /// batch's points repeat their cells (the same bits either way).
+        fn bin_by_angle_on => bin_moved(
+            lane_runs: bool,
+            points: &[Vec3],
+            motion: Option<&Motion>,
+            cells: &mut [f32],
+        )
     }
 
     /// The kernel with the motion (or none) inlined into its loop.
     #[inline(always)]
-    fn bin_moved(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
+    fn bin_moved(
+        &self,
+        lane_runs: bool,
+        points: &[Vec3],
+        motion: Option<&Motion>,
+        cells: &mut [f32],
+    ) {
         match motion {
-            None => self.bin_kernel(points, |p| p, cells),
-            Some(m) => self.bin_kernel(points, |p| m.apply(p), cells),
+            None => self.bin_kernel(lane_runs, points, |p| p, cells),
+            Some(m) => self.bin_kernel(lane_runs, points, |p| m.apply(p), cells),
         }
     }
 
     #[inline(always)]
-    fn bin_kernel(&self, points: &[Vec3], xf: impl Fn(Vec3) -> Vec3, cells: &mut [f32]) {
+    fn bin_kernel(
+        &self,
+        lane_runs: bool,
+        points: &[Vec3],
+        xf: impl Fn(Vec3) -> Vec3,
+        cells: &mut [f32],
+    ) {
         let mut idx = [0u32; BATCH];
         let mut r2 = [0f32; BATCH];
         let (mut xs, mut ys, mut zs) = ([0f32; BATCH], [0f32; BATCH], [0f32; BATCH]);
+        let mut runs = LaneRuns::new(self.trash_f as u32);
         for batch in points.chunks(BATCH) {
             // Moved points, one coordinate per array: the kernel loop then reads contiguous
             // lanes and vectorises (selects and float/bit arithmetic only).
@@ -509,12 +561,30 @@ impl Projector {
             for k in 0..n {
                 (idx[k], r2[k]) = self.cell(Vec3::new(xs[k], ys[k], zs[k]));
             }
-            for (&i, &d) in idx.iter().zip(&r2).take(n) {
+            // The lanes pay where most points fall in the cell of the point a chunk before
+            // (rays in ray order, all returning); elsewhere (rays missing, other orders) the
+            // batch goes point by point. Either way the cells get the same minima.
+            let whole = n - n % LANES;
+            // (Counted without a branch on the batch's size: a guarded count compiled to
+            // other, larger code.)
+            let repeats = idx[LANES.min(whole)..whole]
+                .iter()
+                .zip(&idx[..whole.saturating_sub(LANES)])
+                .fold(0usize, |k, (a, b)| k + usize::from(a == b));
+            let by_lanes = lane_runs && whole >= 2 * LANES && 4 * repeats >= 3 * (whole - LANES);
+            let by_lanes_end = if by_lanes { whole } else { 0 };
+            let (idx_chunks, _) = idx[..by_lanes_end].as_chunks::<LANES>();
+            let (r2_chunks, _) = r2[..by_lanes_end].as_chunks::<LANES>();
+            for (i, d) in idx_chunks.iter().zip(r2_chunks) {
+                runs.add(i, d, cells);
+            }
+            for (&i, &d) in idx[by_lanes_end..n].iter().zip(&r2[by_lanes_end..n]) {
                 if let Some(c) = cells.get_mut(i as usize) {
                     keep_nearer(c, d);
                 }
             }
         }
+        runs.flush(cells);
     }
 
     /// Bins the points of a scan taken at the current pose by their rays' cells in `table`;
@@ -534,7 +604,7 @@ impl Projector {
             && points.len() == lut.len()
             && is_identity(ray_of_point)
         {
-            self.bin_every_ray(points, table, runs, cells, r2_m2, by_angle);
+            self.bin_every_ray_on(Simd::best(), points, table, runs, cells, r2_m2, by_angle);
             return;
         }
         for (p, &ray) in points.iter().zip(ray_of_point) {
@@ -550,16 +620,16 @@ impl Projector {
         self.bin_by_angle(by_angle, None, cells);
     }
 
-    /// [`Self::bin_by_ray`] for a scan with a return on every ray, in ray order: squared
-    /// ranges into `r2_m2` (one vectorised pass), then per run of groups a minimum over the
-    /// groups, channel for channel (vectorised too), and one update per channel and run. The
+    /// [`Self::bin_by_ray`] for a scan with a return on every ray, in ray order, compiled for
+    /// `simd`: squared ranges into `r2_m2` (one vectorised pass), then per run of groups a
+    /// minimum over the groups, channel for channel (vectorised too), and one update per
+    /// channel and run. The
     /// same points reach the same cells as by the scatter, so the image is the same, bit for
     /// bit (a minimum does not depend on the order it is taken in).
-    // As `bin_by_angle_on`: a function compiled for a CPU feature, called once the CPU is
-    // known to have it.
-    #[allow(unsafe_code)]
-    fn bin_every_ray(
+    #[allow(clippy::too_many_arguments)]
+    fn bin_every_ray_on(
         &self,
+        simd: Simd,
         points: &[Vec3],
         table: &RayTable,
         runs: &[Run],
@@ -567,51 +637,23 @@ impl Projector {
         r2_m2: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
-        let simd = Simd::best();
-        match simd {
-            // SAFETY (both): as in `bin_by_angle_on`.
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx512(_) => unsafe {
-                self.runs_avx512(points, table, runs, cells, r2_m2, by_angle)
-            },
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx2(_) => unsafe { self.runs_avx2(points, table, runs, cells, r2_m2, by_angle) },
-            _ => self.runs_kernel(points, table, runs, cells, r2_m2, by_angle),
-        }
-        self.bin_by_angle_on(simd, by_angle, None, cells);
+        self.runs_on(simd, points, table, runs, cells, r2_m2, by_angle);
+        self.bin_by_angle_on(simd, simd.lane_runs_pay(), by_angle, None, cells);
     }
 
-    /// [`Self::runs_kernel`] compiled for AVX-512.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
-    fn runs_avx512(
-        &self,
-        points: &[Vec3],
-        table: &RayTable,
-        runs: &[Run],
-        cells: &mut [f32],
-        r2_m2: &mut Vec<f32>,
-        by_angle: &mut Vec<Vec3>,
-    ) {
-        self.runs_kernel(points, table, runs, cells, r2_m2, by_angle);
+    compiled_for_each_level! {
+        /// [`Self::runs_kernel`] compiled for `simd`.
+        fn runs_on => runs_kernel(
+            points: &[Vec3],
+            table: &RayTable,
+            runs: &[Run],
+            cells: &mut [f32],
+            r2_m2: &mut Vec<f32>,
+            by_angle: &mut Vec<Vec3>,
+        )
     }
 
-    /// [`Self::runs_kernel`] compiled for AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn runs_avx2(
-        &self,
-        points: &[Vec3],
-        table: &RayTable,
-        runs: &[Run],
-        cells: &mut [f32],
-        r2_m2: &mut Vec<f32>,
-        by_angle: &mut Vec<Vec3>,
-    ) {
-        self.runs_kernel(points, table, runs, cells, r2_m2, by_angle);
-    }
-
-    /// The squared ranges and the per-run minima of [`Self::bin_every_ray`]; the points it
+    /// The squared ranges and the per-run minima of [`Self::bin_every_ray_on`]; the points it
     /// leaves to the kernel are pushed to `by_angle`.
     #[inline(always)]
     fn runs_kernel(
@@ -746,6 +788,68 @@ fn run_minimum_of<const G: usize>(rays: &[f32], acc: &mut [f32]) {
         }
     }
     acc.copy_from_slice(&nearest);
+}
+
+/// Lanes of [`LaneRuns`]: 16, the VLP-16's channel count, so that with its rays in
+/// azimuth-major order a lane holds one laser. Other layouts give the same cells but gain
+/// little (the lanes change cells nearly every chunk).
+const LANES: usize = 16;
+
+/// Per lane, the cell of the points it has seen since its last change and their nearest
+/// squared range: consecutive chunks of `LANES` points mostly hit the same cells lane for
+/// lane (a laser sweeps ~20 azimuth steps per column), so the cells get one update per run
+/// instead of one per point. A minimum does not depend on the order it is taken in, so the
+/// cells end the same, bit for bit, whatever the order of the points.
+struct LaneRuns {
+    cell: [u32; LANES],
+    nearest_r2_m2: [f32; LANES],
+}
+
+impl LaneRuns {
+    /// Empty runs, parked on the trash cell `trash` with nothing nearer than infinity.
+    #[inline(always)]
+    fn new(trash: u32) -> Self {
+        LaneRuns {
+            cell: [trash; LANES],
+            nearest_r2_m2: [f32::INFINITY; LANES],
+        }
+    }
+
+    /// Adds one chunk of points: their cells `idx` and squared ranges `r2_m2` [m²].
+    #[inline(always)]
+    fn add(&mut self, idx: &[u32; LANES], r2_m2: &[f32; LANES], cells: &mut [f32]) {
+        // `&`, not `&&` (no early exit), so the comparison vectorises.
+        let same = idx
+            .iter()
+            .zip(&self.cell)
+            .fold(true, |all, (a, b)| all & (a == b));
+        if same {
+            for (m, &d) in self.nearest_r2_m2.iter_mut().zip(r2_m2) {
+                keep_nearer(m, d);
+            }
+            return;
+        }
+        for l in 0..LANES {
+            if idx[l] != self.cell[l] {
+                if let Some(c) = cells.get_mut(self.cell[l] as usize) {
+                    keep_nearer(c, self.nearest_r2_m2[l]);
+                }
+                // A NaN range (only ever in the trash cell) never wins, here as in a cell.
+                (self.cell[l], self.nearest_r2_m2[l]) = (idx[l], f32::INFINITY);
+            }
+            keep_nearer(&mut self.nearest_r2_m2[l], r2_m2[l]);
+        }
+    }
+
+    /// Writes every lane's run into `cells`.
+    #[inline(always)]
+    fn flush(&self, cells: &mut [f32]) {
+        for (&i, &d) in self.cell.iter().zip(&self.nearest_r2_m2) {
+            if let Some(c) = cells.get_mut(i as usize) {
+                keep_nearer(c, d);
+            }
+        }
+    }
 }
 
 /// A point's squared range [m²], as every path computes it (the same bits, so the paths agree).
@@ -996,6 +1100,14 @@ mod tests {
         for (bad, field) in [
             (RangeImageConfig { rows: 1, ..cfg() }, "rows"),
             (RangeImageConfig { cols: 0, ..cfg() }, "cols"),
+            (
+                RangeImageConfig {
+                    rows: 2048,
+                    cols: 4096,
+                    ..cfg()
+                },
+                "rows",
+            ),
             (RangeImageConfig { window: 4, ..cfg() }, "window"),
             (
                 RangeImageConfig {
@@ -1197,8 +1309,27 @@ mod tests {
             w.push(Arc::clone(&scan));
             let by_runs = w.stack(&pose);
             let by_angle = Projector::new(cfg()).unwrap().project_scan(&scan, &pose);
-            assert!(by_runs[0].as_slice() == by_angle.as_slice(), "seed {seed}");
+            assert!(
+                same_bits(by_runs[0].as_slice(), by_angle.as_slice()),
+                "seed {seed}"
+            );
             assert_eq!(w.table.as_ref().map(RayTable::group), Some(16));
+            // Each level the CPU runs, not only the widest the window picks.
+            let proj = w.projector();
+            let table = w.table.as_ref().unwrap();
+            let runs = table.binning_runs().unwrap();
+            for simd in Simd::available() {
+                let mut cells = vec![proj.max_range2_m2; 16 * 90 + 1];
+                let (mut r2, mut rest) = (Vec::new(), Vec::new());
+                let points = &scan.points_body;
+                proj.bin_every_ray_on(simd, points, table, runs, &mut cells, &mut r2, &mut rest);
+                let mut image = vec![0f32; 16 * 90];
+                proj.finish(&cells, &mut image);
+                assert!(
+                    same_bits(&image, by_angle.as_slice()),
+                    "seed {seed}, {simd:?}"
+                );
+            }
         }
     }
 
@@ -1233,6 +1364,77 @@ mod tests {
         assert!(w.table.as_ref().is_some_and(|t| t.is_for(&other)));
     }
 
+    /// Equal bit for bit (NaN payloads and the sign of zero included).
+    fn same_bits(a: &[f32], b: &[f32]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+    }
+
+    /// The scatter the kernel's runs replace: one cell update per point.
+    fn scatter_per_point(proj: &Projector, points: &[Vec3], m: Option<&Motion>) -> Vec<f32> {
+        let mut cells = vec![1e4f32; 16 * 90 + 1];
+        for &p in points {
+            let (i, d) = proj.cell(m.map_or(p, |m| m.apply(p)));
+            keep_nearer(&mut cells[i as usize], d);
+        }
+        cells
+    }
+
+    #[test]
+    fn the_angle_kernels_lane_runs_give_the_per_point_scatters_bits_in_any_order() {
+        let proj = Projector::new(cfg()).unwrap();
+        let mut bits = xorshift(0x2545_f491_4f6c_dd1d);
+        let mut next = move || (bits() >> 40) as f32 / (1u64 << 24) as f32;
+        let tube = |d: Vec3| d * (2.5 / (d.y * d.y + d.z * d.z).sqrt()).min(40.0);
+        let scan: Vec<Vec3> = vlp16().iter().map(|&d| tube(d)).collect();
+        // Every ray in order (runs last ~20 steps), rays missing (lanes shift off their
+        // lasers: point by point), reversed, random points (a new cell nearly every point),
+        // and a mix, with partial batches and odd points.
+        let mut gappy: Vec<Vec3> = scan.iter().copied().filter(|_| next() > 0.1).collect();
+        // Odd points inside whole chunks (through the lanes) and in the tail: zero, NaN,
+        // infinite, and finite with an infinite squared range in a real cell.
+        let odd = [
+            Vec3::ZERO,
+            Vec3::NAN,
+            Vec3::INFINITY,
+            Vec3::new(1e20, 0.0, 0.0),
+        ];
+        for (k, p) in odd.iter().enumerate() {
+            gappy.insert(1000 + 37 * k, *p);
+        }
+        gappy.truncate(gappy.len() - gappy.len() % LANES);
+        gappy.extend(odd);
+        let reversed: Vec<Vec3> = scan.iter().rev().copied().collect();
+        let random: Vec<Vec3> = (0..2 * BATCH + 7)
+            .map(|_| Vec3::new(next() - 0.5, next() - 0.5, 0.2 * next() - 0.1) * 60.0)
+            .collect();
+        let motion = Motion::between(
+            &Pose::new(DVec3::new(1.0, 2.0, 0.5), 0.3),
+            &Pose::new(DVec3::new(1.3, 2.05, 0.5), 0.26),
+        );
+        // Batches by lanes, then point by point, then by lanes again (held runs across).
+        let mixed: Vec<Vec3> = (scan[..4100].iter())
+            .chain(&gappy[..3000])
+            .chain(&scan[9000..])
+            .copied()
+            .collect();
+        for points in [&scan, &gappy, &reversed, &random, &mixed] {
+            for m in [None, motion.as_ref()] {
+                let want = scatter_per_point(&proj, points, m);
+                for simd in Simd::available() {
+                    for lanes in [false, true] {
+                        let mut got = vec![1e4f32; 16 * 90 + 1];
+                        proj.bin_by_angle_on(simd, lanes, points, m, &mut got);
+                        let n = points.len();
+                        assert!(
+                            same_bits(&got, &want),
+                            "{simd:?}, lanes {lanes}, {n} points"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn the_dispatched_kernel_gives_the_portable_kernels_bits() {
         let proj = Projector::new(cfg()).unwrap();
@@ -1254,16 +1456,15 @@ mod tests {
         for m in [None, motion.as_ref()] {
             let n = 16 * 90 + 1;
             let mut b = vec![1e4f32; n];
-            proj.bin_moved(&points, m, &mut b);
+            proj.bin_moved(false, &points, m, &mut b);
             // The episodes' level is the widest the tests run.
             assert_eq!(Simd::available().last(), Some(&Simd::best()));
             for simd in Simd::available() {
-                let mut a = vec![1e4f32; n];
-                proj.bin_by_angle_on(simd, &points, m, &mut a);
-                assert!(
-                    a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
-                    "{simd:?}"
-                );
+                for lanes in [false, true] {
+                    let mut a = vec![1e4f32; n];
+                    proj.bin_by_angle_on(simd, lanes, &points, m, &mut a);
+                    assert!(same_bits(&a, &b), "{simd:?}, lanes {lanes}");
+                }
             }
         }
     }
