@@ -6,7 +6,10 @@
     python3 scripts/benchmarks.py --medians results/.../after.json   # from a saved run
 
 Before/after: run it on the old commit's checkout with `--repo OLD --json before.json
---out /dev/null`, then here with `--before before.json` (a column of the old figures).
+--out /dev/null`, then here with `--before before.json` (a column of the old figures). Give
+the old checkout a target directory of its own (its own `target/`, the default): cargo names
+workspace members' artifacts independent of their directory, so in a shared one the second
+checkout finds the first one's binaries fresh and benches the old code again.
 
 Each row is criterion's median (`target/criterion/<id>/new/estimates.json`), beside the
 target of issue 12 and the paper's figure where the paper gives one (read from
