@@ -34,8 +34,8 @@
 //!   cells lane for lane, and writes the cell when its laser moves on (a fifth off a moved
 //!   scan on the Xeon VM, `results/2026-12-23-vm-s17/`). With AVX2 on the EPYC VM they did
 //!   not pay (`results/2026-12-24-vm-s18/`), so that level and the plain one scatter point
-//!   by point. Where a batch's points seldom repeat the cell of the point a chunk before
-//!   (rays missing, other sensors), it goes point by point too: the lanes would cost more
+//!   by point. A batch where fewer than 3 in 4 points repeat the cell of the point a chunk
+//!   before (rays missing, other sensors) goes point by point too: the lanes would cost more
 //!   there (1.4x on a moved scan with every tenth ray silent). The image is the same either
 //!   way.
 //! - The by-ray path skips the per-point cell update: the table cuts the rays into runs of
@@ -274,19 +274,24 @@ impl Motion {
 
 /// The vector extensions the kernels are also compiled for, as levels only detection makes.
 mod simd {
-    /// A level of [`Simd`] the CPU was found to have: only this module makes one, so a
-    /// `Simd` other than `Plain` always names features the CPU has.
+    /// Proof that the CPU has AVX2: only this module's detection makes one.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-    pub(super) struct Detected(());
+    pub(super) struct Avx2Detected(());
 
+    /// Proof that the CPU has AVX-512 F, VL, BW and DQ: only this module's detection makes
+    /// one. A type per level, so a token of one level cannot be moved into another.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub(super) struct Avx512Detected(());
+
+    /// The level the kernels run at: a `Simd` other than `Plain` names features the CPU has.
     #[derive(Debug, Clone, Copy, PartialEq, Eq)]
     pub(super) enum Simd {
         Plain,
         #[cfg(target_arch = "x86_64")]
-        Avx2(Detected),
+        Avx2(Avx2Detected),
         /// AVX-512 F, VL, BW and DQ.
         #[cfg(target_arch = "x86_64")]
-        Avx512(Detected),
+        Avx512(Avx512Detected),
     }
 
     impl Simd {
@@ -295,10 +300,10 @@ mod simd {
             #[cfg(target_arch = "x86_64")]
             {
                 if has_avx512() {
-                    return Simd::Avx512(Detected(()));
+                    return Simd::Avx512(Avx512Detected(()));
                 }
                 if std::arch::is_x86_feature_detected!("avx2") {
-                    return Simd::Avx2(Detected(()));
+                    return Simd::Avx2(Avx2Detected(()));
                 }
             }
             Simd::Plain
@@ -324,10 +329,10 @@ mod simd {
             #[cfg(target_arch = "x86_64")]
             {
                 if std::arch::is_x86_feature_detected!("avx2") {
-                    levels.push(Simd::Avx2(Detected(())));
+                    levels.push(Simd::Avx2(Avx2Detected(())));
                 }
                 if has_avx512() {
-                    levels.push(Simd::Avx512(Detected(())));
+                    levels.push(Simd::Avx512(Avx512Detected(())));
                 }
             }
             levels
@@ -355,7 +360,8 @@ const _: () = assert!(
 /// 2^23: adding it to a float in [0, 2^23) rounds it to an integer held in the mantissa.
 const MAGIC: f32 = 8_388_608.0;
 
-/// `floor(u)` for `u` in `[0, 2^22)` (vectorisable; `f32::floor` is a libm call on SSE2).
+/// `floor(u)` for `u` in `[0, 2^23)` (vectorisable; `f32::floor` is a libm call on SSE2):
+/// below 2^23 `u + 2^23` rounds to an integer, and the step back corrects a round-up.
 #[inline(always)]
 fn floor_small(u: f32) -> f32 {
     let r = (u + MAGIC) - MAGIC;
@@ -389,8 +395,9 @@ macro_rules! compiled_for_each_level {
                 projector.$kernel($($arg),*)
             }
             match simd {
-                // SAFETY (both): a `Simd` other than `Plain` holds a `Detected`, which only
-                // the detection in `simd` makes, for features the CPU has.
+                // SAFETY (both): `Avx512` holds an `Avx512Detected` and `Avx2` an
+                // `Avx2Detected`, which only the detection in `simd` makes, each for its own
+                // level's features, found on this CPU.
                 #[cfg(target_arch = "x86_64")]
                 Simd::Avx512(_) => unsafe { avx512(self, $($arg),*) },
                 #[cfg(target_arch = "x86_64")]
@@ -561,18 +568,7 @@ impl Projector {
             for k in 0..n {
                 (idx[k], r2[k]) = self.cell(Vec3::new(xs[k], ys[k], zs[k]));
             }
-            // The lanes pay where most points fall in the cell of the point a chunk before
-            // (rays in ray order, all returning); elsewhere (rays missing, other orders) the
-            // batch goes point by point. Either way the cells get the same minima.
-            let whole = n - n % LANES;
-            // (Counted without a branch on the batch's size: a guarded count compiled to
-            // other, larger code.)
-            let repeats = idx[LANES.min(whole)..whole]
-                .iter()
-                .zip(&idx[..whole.saturating_sub(LANES)])
-                .fold(0usize, |k, (a, b)| k + usize::from(a == b));
-            let by_lanes = lane_runs && whole >= 2 * LANES && 4 * repeats >= 3 * (whole - LANES);
-            let by_lanes_end = if by_lanes { whole } else { 0 };
+            let by_lanes_end = if lane_runs { lanes_end(&idx[..n]) } else { 0 };
             let (idx_chunks, _) = idx[..by_lanes_end].as_chunks::<LANES>();
             let (r2_chunks, _) = r2[..by_lanes_end].as_chunks::<LANES>();
             for (i, d) in idx_chunks.iter().zip(r2_chunks) {
@@ -623,9 +619,8 @@ impl Projector {
     /// [`Self::bin_by_ray`] for a scan with a return on every ray, in ray order, compiled for
     /// `simd`: squared ranges into `r2_m2` (one vectorised pass), then per run of groups a
     /// minimum over the groups, channel for channel (vectorised too), and one update per
-    /// channel and run. The
-    /// same points reach the same cells as by the scatter, so the image is the same, bit for
-    /// bit (a minimum does not depend on the order it is taken in).
+    /// channel and run. The same points reach the same cells as by the scatter, so the image
+    /// is the same, bit for bit (a minimum does not depend on the order it is taken in).
     #[allow(clippy::too_many_arguments)]
     fn bin_every_ray_on(
         &self,
@@ -791,9 +786,29 @@ fn run_minimum_of<const G: usize>(rays: &[f32], acc: &mut [f32]) {
 }
 
 /// Lanes of [`LaneRuns`]: 16, the VLP-16's channel count, so that with its rays in
-/// azimuth-major order a lane holds one laser. Other layouts give the same cells but gain
-/// little (the lanes change cells nearly every chunk).
+/// azimuth-major order a lane holds one laser. Other layouts give the same cells; their
+/// batches seldom pass [`lanes_end`]'s test and go point by point.
 const LANES: usize = 16;
+
+/// How many of a batch's points (cells `idx`) go through the lanes: its whole chunks when at
+/// least 3 in 4 of their points fall in the cell of the point one chunk (16 points) before
+/// (rays in ray order, all returning), else none (rays missing, other orders: the lanes would
+/// cost more than the scatter). Either way the cells get the same minima.
+#[inline(always)]
+fn lanes_end(idx: &[u32]) -> usize {
+    let whole = idx.len() - idx.len() % LANES;
+    // (Counted without a branch on the batch's size: a guarded count compiled to other,
+    // larger code.)
+    let repeats = idx[LANES.min(whole)..whole]
+        .iter()
+        .zip(&idx[..whole.saturating_sub(LANES)])
+        .fold(0usize, |k, (a, b)| k + usize::from(a == b));
+    if whole >= 2 * LANES && 4 * repeats >= 3 * (whole - LANES) {
+        whole
+    } else {
+        0
+    }
+}
 
 /// Per lane, the cell of the points it has seen since its last change and their nearest
 /// squared range: consecutive chunks of `LANES` points mostly hit the same cells lane for
@@ -862,7 +877,8 @@ fn squared_range(p: Vec3) -> f32 {
 const MIN_BY_RAY_R2_M2: f32 = 1e-6;
 
 /// Keeps the nearer squared range, branch-free (a data-dependent branch mispredicts often
-/// here); NaN ranges never win (the comparison is false).
+/// here); NaN ranges never win (the comparison is false). On squared ranges (never -0.0)
+/// this is a minimum whose result does not depend on the order of the updates.
 #[inline(always)]
 fn keep_nearer(c: &mut f32, d: f32) {
     *c = if d < *c { d } else { *c };
@@ -1390,19 +1406,30 @@ mod tests {
         // lasers: point by point), reversed, random points (a new cell nearly every point),
         // and a mix, with partial batches and odd points.
         let mut gappy: Vec<Vec3> = scan.iter().copied().filter(|_| next() > 0.1).collect();
-        // Odd points inside whole chunks (through the lanes) and in the tail: zero, NaN,
-        // infinite, and finite with an infinite squared range in a real cell.
+        // Odd points: zero, NaN, infinite, and finite with an infinite squared range in a
+        // real cell; in whole chunks of the scan (through the lanes), of the gappy scan (point
+        // by point), and in the tail.
         let odd = [
             Vec3::ZERO,
             Vec3::NAN,
             Vec3::INFINITY,
             Vec3::new(1e20, 0.0, 0.0),
         ];
+        let mut odd_scan = scan.clone();
         for (k, p) in odd.iter().enumerate() {
             gappy.insert(1000 + 37 * k, *p);
+            odd_scan[1000 + 37 * k] = *p;
         }
         gappy.truncate(gappy.len() - gappy.len() % LANES);
         gappy.extend(odd);
+        odd_scan.extend(odd);
+        // A batch by lanes that ends in a partial chunk (28,795 = 112 batches + 123 points),
+        // its 11 tail points pulled nearer, so that each is its cell's nearest.
+        let mut lanes_and_tail = scan[..28_795].to_vec();
+        for p in &mut lanes_and_tail[28_784..] {
+            *p *= 0.5;
+        }
+        let lanes_and_tail = &lanes_and_tail[..];
         let reversed: Vec<Vec3> = scan.iter().rev().copied().collect();
         let random: Vec<Vec3> = (0..2 * BATCH + 7)
             .map(|_| Vec3::new(next() - 0.5, next() - 0.5, 0.2 * next() - 0.1) * 60.0)
@@ -1417,7 +1444,43 @@ mod tests {
             .chain(&scan[9000..])
             .copied()
             .collect();
-        for points in [&scan, &gappy, &reversed, &random, &mixed] {
+        // The lanes are taken where the test means them to be: on every batch of the scan in
+        // ray order (the odd points' batch and the partial last one too), on none of the
+        // random points'.
+        let lane_batches = |points: &[Vec3], m: Option<&Motion>| -> (usize, usize) {
+            let batches: Vec<_> = points.chunks(BATCH).collect();
+            let by_lanes = (batches.iter())
+                .filter(|b| {
+                    let idx: Vec<u32> = (b.iter())
+                        .map(|&p| proj.cell(m.map_or(p, |m| m.apply(p))).0)
+                        .collect();
+                    lanes_end(&idx) > 0
+                })
+                .count();
+            (by_lanes, batches.len())
+        };
+        for m in [None, motion.as_ref()] {
+            for points in [&scan[..], &odd_scan[..28_800], lanes_and_tail, &reversed] {
+                let (by_lanes, all) = lane_batches(points, m);
+                assert_eq!(
+                    by_lanes,
+                    all,
+                    "{} points, moved {}",
+                    points.len(),
+                    m.is_some()
+                );
+            }
+            assert_eq!(lane_batches(&random, m).0, 0);
+        }
+        for points in [
+            &scan[..],
+            &odd_scan,
+            lanes_and_tail,
+            &gappy,
+            &reversed,
+            &random,
+            &mixed,
+        ] {
             for m in [None, motion.as_ref()] {
                 let want = scatter_per_point(&proj, points, m);
                 for simd in Simd::available() {
