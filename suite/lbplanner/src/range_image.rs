@@ -311,8 +311,9 @@ mod simd {
 
         /// Whether the angle kernel's lane runs pay at this level. Measured with the same
         /// bench binaries alternated: a fifth off a scan with AVX-512 (the Xeon VM,
-        /// `results/2026-12-23-vm-s17/`), but with AVX2 on the EPYC VM 8% slower on a scan
-        /// and no faster on a moved one (`results/2026-12-24-vm-s18/`).
+        /// `results/2026-12-23-vm-s17/`), but with AVX2 on the EPYC VM the lanes were slower
+        /// than the scatter: 107.6-108.4 against 93.8-95.5 us on a scan, 114.0-117.2 against
+        /// 98.1-111.2 us on a moved one (`results/2026-12-24-vm-s18/`).
         pub(super) fn lane_runs_pay(self) -> bool {
             #[cfg(target_arch = "x86_64")]
             if let Simd::Avx512(_) = self {
