@@ -694,39 +694,49 @@ impl VoxelMap {
             return;
         }
         let signs = walk.step_signs();
-        // Per axis: the index stride, and the local coordinate a move leaves the block from.
-        let stride = [
+        // Per axis: the index stride, and how many moves are left before the walk leaves the
+        // block, each axis in its own variables (arrays indexed by the moved axis live on the
+        // stack, and every move then waited on a store's forwarding).
+        let (dx, dy, dz) = (
             signs.x as isize,
             signs.y as isize * BLOCK_VOXELS as isize,
             signs.z as isize * (BLOCK_VOXELS * BLOCK_VOXELS) as isize,
-        ];
-        let edge = IVec3::select(
-            signs.cmpgt(IVec3::ZERO),
-            IVec3::splat(BLOCK_MASK),
-            IVec3::ZERO,
         );
+        // Moves along an axis of sign `s` from local coordinate `l` that stay in the block (an
+        // axis that never moves has any).
+        let room = |l: i32, s: i32| if s > 0 { BLOCK_MASK - l } else { l };
+        // Voxels this ray frees, added to the map's count once.
+        let mut freed = 0u64;
         loop {
             let v = walk.voxel();
             let at = cache.index(self, v >> BLOCK_SHIFT);
-            let free = &mut self.free;
-            let block = &mut self.arena[at as usize];
-            let mut local = v & BLOCK_MASK;
+            let block: &mut Block = &mut self.arena[at as usize];
+            let local = v & BLOCK_MASK;
             let mut i = local_index(local) as isize;
+            let (mut rx, mut ry, mut rz) = (
+                room(local.x, signs.x),
+                room(local.y, signs.y),
+                room(local.z, signs.z),
+            );
             // Stay on this block while the ray is in it.
             loop {
-                free_if_unknown(&mut block[i as usize], free);
+                free_if_unknown(&mut block[i as usize], &mut freed);
                 todo -= 1;
                 if todo == 0 {
+                    self.free += freed;
                     return;
                 }
-                let Some(k) = walk.step() else {
-                    return;
-                };
-                if local[k] == edge[k] {
-                    break;
+                match walk.step() {
+                    Some(0) if rx > 0 => (rx, i) = (rx - 1, i + dx),
+                    Some(1) if ry > 0 => (ry, i) = (ry - 1, i + dy),
+                    Some(2) if rz > 0 => (rz, i) = (rz - 1, i + dz),
+                    // Off the block's edge: the next block.
+                    Some(_) => break,
+                    None => {
+                        self.free += freed;
+                        return;
+                    }
                 }
-                local[k] += signs[k];
-                i += stride[k];
             }
         }
     }
@@ -1584,6 +1594,41 @@ mod tests {
                     prop_assert_eq!(fwd.state(*h), VoxelState::Occupied);
                 }
             }
+        }
+
+        /// Exact integration against the walk itself: with no margin, the free voxels are
+        /// those of the rays' walks ([`Dda`], its voxels in its order) but the hits' own, and
+        /// the occupied ones are the hits'. Rays of up to 9 m from anywhere in a 3.2 m block
+        /// cross block faces in every direction, which the integration's per-block moves
+        /// must follow.
+        #[test]
+        fn exact_integration_frees_the_walks_voxels(
+            origin in pt(3.2),
+            ends in proptest::collection::vec(pt(9.0), 1..200),
+        ) {
+            let max_m = 6.0;
+            let cfg = MapConfig { occupied_margin_voxels: 0, max_ray_m: max_m, ..MapConfig::default() };
+            let mut map = VoxelMap::new(cfg).unwrap();
+            map.integrate(origin, &ends);
+            let mut hit = HashSet::new();
+            let mut walked = HashSet::new();
+            for &p in &ends {
+                let (end, is_hit) = ray_end(origin, p, max_m).unwrap();
+                let walk: Vec<IVec3> = Dda::new(origin, end, 0.2).collect();
+                let keep = walk.len() - usize::from(is_hit);
+                walked.extend(walk[..keep].iter().copied());
+                if is_hit {
+                    hit.insert(map.voxel_of(p));
+                }
+            }
+            let mut expected: Vec<(IVec3, VoxelState)> = walked
+                .difference(&hit)
+                .map(|&v| (v, VoxelState::Free))
+                .chain(hit.iter().map(|&v| (v, VoxelState::Occupied)))
+                .collect();
+            expected.sort_by_key(|&(v, _)| (v.x, v.y, v.z));
+            prop_assert_eq!(states(&map), expected);
+            prop_assert_eq!(map.counts(), recount(&map));
         }
 
         /// Fast integration marks the surfaces exact integration marks (a point it skips
