@@ -92,6 +92,20 @@ impl BitGrid {
         (self.words[i / 64].load(Ordering::Relaxed) >> (i % 64)) & wanted == wanted
     }
 
+    /// [`Self::all`] of every index of `bits` (even): one pass of loads, no branch per bit
+    /// (an index past the grid reads as not set).
+    #[inline(always)]
+    fn all_have(&self, bits: impl Iterator<Item = usize>, wanted: u64) -> bool {
+        let missing = bits.fold(0, |missing, i| {
+            let word = self
+                .words
+                .get(i / 64)
+                .map_or(0, |w| w.load(Ordering::Relaxed));
+            missing | (!(word >> (i % 64)) & wanted)
+        });
+        missing == 0
+    }
+
     /// Set bits at even indices.
     #[cfg(test)]
     fn count_even(&self) -> u64 {
@@ -423,6 +437,10 @@ impl Coverage {
         queue.sort_unstable_by(|a, b| b.cmp(a));
         let index = self.index(start) as u32;
         let all_near = self.near_m2.is_finite();
+        // The bits a voxel of these rays ends with (as [`Self::mark`] gives them).
+        let wanted = if all_near { 3 } else { 1 };
+        // Whether the last rows marked had no new voxels (see below).
+        let mut seen_so_far = true;
         let mut sum = [0; 3];
         for group in queue.chunks(LANES) {
             let mut t = [0.0; LANES];
@@ -448,10 +466,18 @@ impl Coverage {
             while todo > 0 {
                 let n = todo.min(LANE_ROWS);
                 lanes.run(&mut rows[..n]);
-                sum = add(
-                    sum,
-                    self.mark::<SHARED>(rows[..n].iter().flatten().map(|&i| i as usize), all_near),
-                );
+                let voxels = rows[..n].iter().flatten().map(|&i| 2 * i as usize);
+                // Rows whose voxels all have their bits already (most, in a place seen) need
+                // no marking: a pass of loads without branches finds them. After rows that
+                // marked new voxels (a place not seen yet), the next ones are marked unchecked.
+                if seen_so_far && self.seen.all_have(voxels, wanted) {
+                    todo -= n;
+                    continue;
+                }
+                let marked =
+                    self.mark::<SHARED>(rows[..n].iter().flatten().map(|&i| i as usize), all_near);
+                seen_so_far = marked == [0; 3];
+                sum = add(sum, marked);
                 todo -= n;
             }
         }
