@@ -597,11 +597,12 @@ impl Projector {
     ) {
         by_angle.clear();
         let lut = table.cells();
+        let simd = Simd::best();
         if let Some(runs) = table.binning_runs()
             && points.len() == lut.len()
-            && is_identity(ray_of_point)
+            && self.is_identity_at(simd, ray_of_point)
         {
-            self.bin_every_ray_on(Simd::best(), points, table, runs, cells, r2_m2, by_angle);
+            self.bin_every_ray_on(simd, points, table, runs, cells, r2_m2, by_angle);
             return;
         }
         for (p, &ray) in points.iter().zip(ray_of_point) {
@@ -618,8 +619,9 @@ impl Projector {
     }
 
     /// [`Self::bin_by_ray`] for a scan with a return on every ray, in ray order, compiled for
-    /// `simd`: squared ranges into `r2_m2` (one vectorised pass), then per run of groups a
-    /// minimum over the groups, channel for channel (vectorised too), and one update per
+    /// `simd`: per run of groups a minimum of the squared ranges over the groups, channel for
+    /// channel (vectorised; for groups of 16 or 32 rays, the VLP-16's, taken from the points
+    /// as it goes, else from a pass that writes them to `r2_m2` first), and one update per
     /// channel and run. The same points reach the same cells as by the scatter, so the image
     /// is the same, bit for bit (a minimum does not depend on the order it is taken in).
     #[allow(clippy::too_many_arguments)]
@@ -635,6 +637,25 @@ impl Projector {
     ) {
         self.runs_on(simd, points, table, runs, cells, r2_m2, by_angle);
         self.bin_by_angle_on(simd, simd.lane_runs_pay(), by_angle, None, cells);
+    }
+
+    /// [`is_identity`] compiled for `simd` (with AVX2 it took a tenth of a scan's binning by
+    /// ray otherwise).
+    fn is_identity_at(&self, simd: Simd, rays: &[u32]) -> bool {
+        let mut identity = false;
+        self.identity_on(simd, rays, &mut identity);
+        identity
+    }
+
+    compiled_for_each_level! {
+        /// [`Self::identity_kernel`] compiled for `simd`.
+        fn identity_on => identity_kernel(rays: &[u32], identity: &mut bool)
+    }
+
+    /// Whether `rays` is `0, 1, 2, ...`, into `identity`.
+    #[inline(always)]
+    fn identity_kernel(&self, rays: &[u32], identity: &mut bool) {
+        *identity = is_identity(rays);
     }
 
     compiled_for_each_level! {
@@ -663,6 +684,11 @@ impl Projector {
     ) {
         let lut = table.cells();
         let g = table.group();
+        match g {
+            16 => return self.fused_runs::<16>(points, lut, runs, cells, by_angle),
+            32 => return self.fused_runs::<32>(points, lut, runs, cells, by_angle),
+            _ => {}
+        }
         r2_m2.clear();
         // Points the kernel must decide (degenerate, NaN) do not take part in the minimum.
         let mut degenerate = 0u32;
@@ -697,6 +723,45 @@ impl Projector {
                 } else if let Some(slot) = cells.get_mut(cell as usize) {
                     keep_nearer(slot, nearest);
                 }
+            }
+        }
+    }
+
+    /// [`Self::runs_kernel`] for groups of `G` rays, in one pass: per run, the squared ranges
+    /// taken from the points as the groups' running minimum (held in registers) goes, with no
+    /// array of them in between (storing and reloading it was a fifth of the time). The same
+    /// minima of the same values, so the same cells, bit for bit.
+    #[inline(always)]
+    fn fused_runs<const G: usize>(
+        &self,
+        points: &[Vec3],
+        lut: &[u32],
+        runs: &[Run],
+        cells: &mut [f32],
+        by_angle: &mut Vec<Vec3>,
+    ) {
+        for run in runs {
+            let first = run.first_group as usize * G;
+            let rays = &points[first..first + run.groups as usize * G];
+            let (nearest, degenerate) = run_minimum_of_points::<G>(rays);
+            let channels = &lut[first..first + G];
+            for (c, (&cell, &nearest)) in channels.iter().zip(&nearest).enumerate() {
+                if cell == BY_ANGLE {
+                    by_angle.extend((0..run.groups as usize).map(|k| rays[k * G + c]));
+                } else if let Some(slot) = cells.get_mut(cell as usize) {
+                    keep_nearer(slot, nearest);
+                }
+            }
+            if degenerate {
+                // Those points read infinity in the minimum; the kernel decides them.
+                by_angle.extend(
+                    rays.iter()
+                        .enumerate()
+                        .filter(|&(k, p)| {
+                            channels[k % G] != BY_ANGLE && !(squared_range(*p) >= MIN_BY_RAY_R2_M2)
+                        })
+                        .map(|(_, p)| *p),
+                );
             }
         }
     }
@@ -784,6 +849,25 @@ fn run_minimum_of<const G: usize>(rays: &[f32], acc: &mut [f32]) {
         }
     }
     acc.copy_from_slice(&nearest);
+}
+
+/// Per channel, the nearest squared range over `rays`, whole groups of `G` points, the
+/// degenerate ones (below [`MIN_BY_RAY_R2_M2`], NaN) read as infinity; and whether there were
+/// any. The running minimum is held in registers.
+#[inline(always)]
+fn run_minimum_of_points<const G: usize>(rays: &[Vec3]) -> ([f32; G], bool) {
+    let mut nearest = [f32::INFINITY; G];
+    let mut degenerate = false;
+    for group in rays.chunks_exact(G) {
+        for (m, p) in nearest.iter_mut().zip(group) {
+            let r2 = squared_range(*p);
+            let ok = r2 >= MIN_BY_RAY_R2_M2;
+            degenerate |= !ok;
+            let d = if ok { r2 } else { f32::INFINITY };
+            *m = if d < *m { d } else { *m };
+        }
+    }
+    (nearest, degenerate)
 }
 
 /// Lanes of [`LaneRuns`]: 16, the VLP-16's channel count, so that with its rays in
@@ -896,6 +980,7 @@ struct Scratch {
 
 /// True when `rays` is `0, 1, 2, ...` (a return on every ray, in ray order); one vectorised
 /// pass, no early exit.
+#[inline(always)]
 fn is_identity(rays: &[u32]) -> bool {
     rays.len() <= u32::MAX as usize
         && rays
