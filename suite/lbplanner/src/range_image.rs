@@ -369,6 +369,14 @@ fn floor_small(u: f32) -> f32 {
     if r > u { r - 1.0 } else { r }
 }
 
+/// `floor(u)` for `u` in `[0, 2^23)`, exact either way: one instruction where the level
+/// rounds (`ROUND`: SSE4.1's `roundps`, which AVX2 implies, or any non-x86 CPU's), else
+/// [`floor_small`].
+#[inline(always)]
+fn floor_at<const ROUND: bool>(u: f32) -> f32 {
+    if ROUND { u.floor() } else { floor_small(u) }
+}
+
 /// An integer-valued float in `[0, 2^23)` as `u32`, by its mantissa bits (no saturating cast).
 #[inline(always)]
 fn small_to_u32(f: f32) -> u32 {
@@ -377,7 +385,9 @@ fn small_to_u32(f: f32) -> u32 {
 
 /// Defines `fn $on(&self, simd: Simd, args)`: the `#[inline(always)]` kernel `$kernel`
 /// compiled for `simd`, through one `#[target_feature]` function per level with the kernel
-/// inlined into it (the same IEEE operations at every level, so the same bits).
+/// inlined into it (the same IEEE operations at every level, so the same bits). The kernel
+/// takes `const ROUND: bool`, whether the level rounds to an integer in one instruction
+/// ([`floor_at`]).
 macro_rules! compiled_for_each_level {
     ($(#[$doc:meta])* fn $on:ident => $kernel:ident($($arg:ident: $ty:ty),* $(,)?)) => {
         $(#[$doc])*
@@ -388,12 +398,12 @@ macro_rules! compiled_for_each_level {
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
             fn avx512(projector: &Projector, $($arg: $ty),*) {
-                projector.$kernel($($arg),*)
+                projector.$kernel::<true>($($arg),*)
             }
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx2")]
             fn avx2(projector: &Projector, $($arg: $ty),*) {
-                projector.$kernel($($arg),*)
+                projector.$kernel::<true>($($arg),*)
             }
             match simd {
                 // SAFETY (both): `Avx512` holds an `Avx512Detected` and `Avx2` an
@@ -403,7 +413,8 @@ macro_rules! compiled_for_each_level {
                 Simd::Avx512(_) => unsafe { avx512(self, $($arg),*) },
                 #[cfg(target_arch = "x86_64")]
                 Simd::Avx2(_) => unsafe { avx2(self, $($arg),*) },
-                _ => self.$kernel($($arg),*),
+                // x86-64's baseline (SSE2) has no rounding instruction; other CPUs have.
+                _ => self.$kernel::<{ !cfg!(target_arch = "x86_64") }>($($arg),*),
             }
         }
     };
@@ -476,7 +487,7 @@ impl Projector {
     /// Written with selects and float/bit arithmetic only (no `min`/`max` with their NaN rules,
     /// no saturating float-to-int casts, no `floor` call), so the batch loop vectorises.
     #[inline(always)]
-    fn cell(&self, p: Vec3) -> (u32, f32) {
+    fn cell<const ROUND: bool>(&self, p: Vec3) -> (u32, f32) {
         let rho2 = p.x * p.x + p.y * p.y;
         let r2 = squared_range(p);
         let rho = rho2.sqrt();
@@ -488,7 +499,7 @@ impl Projector {
         // count keeps azimuth 0 exactly on column cols/2's left edge; +pi wraps to column 0 and
         // -pi (or NaN) clamps to 0.
         let u_col = self.half_cols + unfold(a_unit, p.x, p.y) * self.cols_per_rad;
-        let col = floor_small(if u_col > 0.0 { u_col } else { 0.0 });
+        let col = floor_at::<ROUND>(if u_col > 0.0 { u_col } else { 0.0 });
         let col = if col >= self.cols_f {
             col - self.cols_f
         } else {
@@ -505,7 +516,7 @@ impl Projector {
         let u_row = (el - self.el_min_rad) * self.rows_per_rad + 0.5;
         let valid = u_row >= 0.0 && u_row < self.rows_f;
         let idx = if valid {
-            floor_small(u_row) * self.cols_f + col
+            floor_at::<ROUND>(u_row) * self.cols_f + col
         } else {
             self.trash_f
         };
@@ -533,7 +544,7 @@ impl Projector {
 
     /// The kernel with the motion (or none) inlined into its loop.
     #[inline(always)]
-    fn bin_moved(
+    fn bin_moved<const ROUND: bool>(
         &self,
         lane_runs: bool,
         points: &[Vec3],
@@ -541,13 +552,13 @@ impl Projector {
         cells: &mut [f32],
     ) {
         match motion {
-            None => self.bin_kernel(lane_runs, points, |p| p, cells),
-            Some(m) => self.bin_kernel(lane_runs, points, |p| m.apply(p), cells),
+            None => self.bin_kernel::<ROUND>(lane_runs, points, |p| p, cells),
+            Some(m) => self.bin_kernel::<ROUND>(lane_runs, points, |p| m.apply(p), cells),
         }
     }
 
     #[inline(always)]
-    fn bin_kernel(
+    fn bin_kernel<const ROUND: bool>(
         &self,
         lane_runs: bool,
         points: &[Vec3],
@@ -567,7 +578,7 @@ impl Projector {
             }
             let n = batch.len();
             for k in 0..n {
-                (idx[k], r2[k]) = self.cell(Vec3::new(xs[k], ys[k], zs[k]));
+                (idx[k], r2[k]) = self.cell::<ROUND>(Vec3::new(xs[k], ys[k], zs[k]));
             }
             let by_lanes_end = if lane_runs { lanes_end(&idx[..n]) } else { 0 };
             let (idx_chunks, _) = idx[..by_lanes_end].as_chunks::<LANES>();
@@ -654,7 +665,7 @@ impl Projector {
 
     /// Whether `rays` is `0, 1, 2, ...`, into `identity`.
     #[inline(always)]
-    fn identity_kernel(&self, rays: &[u32], identity: &mut bool) {
+    fn identity_kernel<const ROUND: bool>(&self, rays: &[u32], identity: &mut bool) {
         *identity = is_identity(rays);
     }
 
@@ -673,7 +684,7 @@ impl Projector {
     /// The squared ranges and the per-run minima of [`Self::bin_every_ray_on`]; the points it
     /// leaves to the kernel are pushed to `by_angle`.
     #[inline(always)]
-    fn runs_kernel(
+    fn runs_kernel<const ROUND: bool>(
         &self,
         points: &[Vec3],
         table: &RayTable,
@@ -1475,7 +1486,7 @@ mod tests {
     fn scatter_per_point(proj: &Projector, points: &[Vec3], m: Option<&Motion>) -> Vec<f32> {
         let mut cells = vec![1e4f32; 16 * 90 + 1];
         for &p in points {
-            let (i, d) = proj.cell(m.map_or(p, |m| m.apply(p)));
+            let (i, d) = proj.cell::<false>(m.map_or(p, |m| m.apply(p)));
             keep_nearer(&mut cells[i as usize], d);
         }
         cells
@@ -1538,7 +1549,7 @@ mod tests {
             let by_lanes = (batches.iter())
                 .filter(|b| {
                     let idx: Vec<u32> = (b.iter())
-                        .map(|&p| proj.cell(m.map_or(p, |m| m.apply(p))).0)
+                        .map(|&p| proj.cell::<false>(m.map_or(p, |m| m.apply(p))).0)
                         .collect();
                     lanes_end(&idx) > 0
                 })
@@ -1605,7 +1616,7 @@ mod tests {
         for m in [None, motion.as_ref()] {
             let n = 16 * 90 + 1;
             let mut b = vec![1e4f32; n];
-            proj.bin_moved(false, &points, m, &mut b);
+            proj.bin_moved::<false>(false, &points, m, &mut b);
             // The episodes' level is the widest the tests run.
             assert_eq!(Simd::available().last(), Some(&Simd::best()));
             for simd in Simd::available() {
@@ -1615,6 +1626,26 @@ mod tests {
                     assert!(same_bits(&a, &b), "{simd:?}, lanes {lanes}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn both_floors_agree_on_their_domain() {
+        let mut bits = xorshift(0x5851_f42d_4c95_7f2d);
+        let mut samples: Vec<f32> = (0..100_000)
+            .map(|_| f32::from_bits((bits() >> 33) as u32 % MAGIC.to_bits()))
+            .collect();
+        // Integers, and the floats either side of them, over the cell indices' range.
+        for k in (0..2_000u32).chain([1 << 22, (1 << 23) - 1]) {
+            let f = k as f32;
+            samples.extend([f, f.next_down(), f.next_up()]);
+        }
+        for u in samples.into_iter().filter(|u| (0.0..MAGIC).contains(u)) {
+            assert_eq!(
+                floor_at::<true>(u).to_bits(),
+                floor_at::<false>(u).to_bits(),
+                "{u}"
+            );
         }
     }
 
