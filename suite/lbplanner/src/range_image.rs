@@ -370,8 +370,8 @@ fn floor_small(u: f32) -> f32 {
 }
 
 /// `floor(u)` for `u` in `[0, 2^23)`, exact either way: one instruction where the level
-/// rounds (`ROUND`: SSE4.1's `roundps`, which AVX2 implies, or any non-x86 CPU's), else
-/// [`floor_small`].
+/// rounds (`ROUND`: SSE4.1's `roundps`, which AVX2 implies, or AArch64's `frintm`), else
+/// [`floor_small`] (where `f32::floor` is a libm call, which stops the loop vectorising).
 #[inline(always)]
 fn floor_at<const ROUND: bool>(u: f32) -> f32 {
     if ROUND { u.floor() } else { floor_small(u) }
@@ -385,9 +385,9 @@ fn small_to_u32(f: f32) -> u32 {
 
 /// Defines `fn $on(&self, simd: Simd, args)`: the `#[inline(always)]` kernel `$kernel`
 /// compiled for `simd`, through one `#[target_feature]` function per level with the kernel
-/// inlined into it (the same IEEE operations at every level, so the same bits). The kernel
-/// takes `const ROUND: bool`, whether the level rounds to an integer in one instruction
-/// ([`floor_at`]).
+/// inlined into it (IEEE operations whose results do not depend on the level, so the same
+/// bits). The kernel takes `const ROUND: bool`, whether the level rounds to an integer in
+/// one instruction ([`floor_at`]: either floor is exact).
 macro_rules! compiled_for_each_level {
     ($(#[$doc:meta])* fn $on:ident => $kernel:ident($($arg:ident: $ty:ty),* $(,)?)) => {
         $(#[$doc])*
@@ -413,8 +413,11 @@ macro_rules! compiled_for_each_level {
                 Simd::Avx512(_) => unsafe { avx512(self, $($arg),*) },
                 #[cfg(target_arch = "x86_64")]
                 Simd::Avx2(_) => unsafe { avx2(self, $($arg),*) },
-                // x86-64's baseline (SSE2) has no rounding instruction; other CPUs have.
-                _ => self.$kernel::<{ !cfg!(target_arch = "x86_64") }>($($arg),*),
+                // x86-64's baseline (SSE2) has no rounding instruction (a build for a CPU
+                // with SSE4.1 has), nor have some other targets (armv7, RISC-V without Zfa).
+                _ => self.$kernel::<
+                    { cfg!(any(target_arch = "aarch64", target_feature = "sse4.1")) },
+                >($($arg),*),
             }
         }
     };
@@ -485,7 +488,8 @@ impl Projector {
     /// The cell index (or the trash index `rows * cols`) and squared range of one point.
     ///
     /// Written with selects and float/bit arithmetic only (no `min`/`max` with their NaN rules,
-    /// no saturating float-to-int casts, no `floor` call), so the batch loop vectorises.
+    /// no saturating float-to-int casts, no libm `floor` call: [`floor_at`]), so the batch
+    /// loop vectorises.
     #[inline(always)]
     fn cell<const ROUND: bool>(&self, p: Vec3) -> (u32, f32) {
         let rho2 = p.x * p.x + p.y * p.y;
@@ -525,7 +529,7 @@ impl Projector {
 
     /// Bins `points` (moved by `motion`, if any) into `cells`: squared range, nearest per cell,
     /// trash at index `rows * cols`. On x86-64 CPUs with AVX2 or AVX-512 the same code runs
-    /// compiled for it (more lanes; the same IEEE operations, so the same bits).
+    /// compiled for it (more lanes, and one-instruction floors; the same bits).
     fn bin_by_angle(&self, points: &[Vec3], motion: Option<&Motion>, cells: &mut [f32]) {
         let simd = Simd::best();
         self.bin_by_angle_on(simd, simd.lane_runs_pay(), points, motion, cells);
@@ -1640,12 +1644,31 @@ mod tests {
             let f = k as f32;
             samples.extend([f, f.next_down(), f.next_up()]);
         }
-        for u in samples.into_iter().filter(|u| (0.0..MAGIC).contains(u)) {
-            assert_eq!(
-                floor_at::<true>(u).to_bits(),
-                floor_at::<false>(u).to_bits(),
-                "{u}"
-            );
+        samples.retain(|u| (0.0..MAGIC).contains(u));
+        let portable: Vec<f32> = samples.iter().map(|&u| floor_at::<false>(u)).collect();
+        let mut rounded: Vec<f32> = samples.iter().map(|&u| floor_at::<true>(u)).collect();
+        // And as the AVX2 level compiles it (roundps, vectorised).
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn floors_avx2(us: &[f32], out: &mut [f32]) {
+            for (o, &u) in out.iter_mut().zip(us) {
+                *o = floor_at::<true>(u);
+            }
+        }
+        let mut levels = vec![rounded.clone()];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, detected just above.
+            #[allow(unsafe_code)]
+            unsafe {
+                floors_avx2(&samples, &mut rounded)
+            };
+            levels.push(rounded);
+        }
+        for level in levels {
+            for ((u, a), b) in samples.iter().zip(&level).zip(&portable) {
+                assert_eq!(a.to_bits(), b.to_bits(), "{u}");
+            }
         }
     }
 

@@ -677,8 +677,8 @@ impl VoxelMap {
     /// (known voxels: see [`Self::known_start_m`]).
     ///
     /// The walk goes by moves ([`Dda::step`]): within a block the voxel's index moves by the
-    /// axis's stride, and only the moved axis's local coordinate is tested for the block's
-    /// edge.
+    /// axis's stride, and a count per axis of the moves left before the block's edge tells
+    /// when a move leaves the block.
     fn clear_ray(
         &mut self,
         mut walk: Dda,
