@@ -389,20 +389,23 @@ fn small_to_u32(f: f32) -> u32 {
 /// bits). The kernel takes `const ROUND: bool`, whether the level rounds to an integer in
 /// one instruction ([`floor_at`]: either floor is exact).
 macro_rules! compiled_for_each_level {
-    ($(#[$doc:meta])* fn $on:ident => $kernel:ident($($arg:ident: $ty:ty),* $(,)?)) => {
+    (
+        $(#[$doc:meta])*
+        fn $on:ident => $kernel:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)?
+    ) => {
         $(#[$doc])*
         // `unsafe`: calling a function compiled for CPU features, once detection has shown
         // the CPU has them (the alternative, `-C target-cpu`, would bind the binary to a CPU).
         #[allow(unsafe_code, clippy::too_many_arguments)]
-        fn $on(&self, simd: Simd, $($arg: $ty),*) {
+        fn $on(&self, simd: Simd, $($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq")]
-            fn avx512(projector: &Projector, $($arg: $ty),*) {
+            fn avx512(projector: &Projector, $($arg: $ty),*) $(-> $ret)? {
                 projector.$kernel::<true>($($arg),*)
             }
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx2")]
-            fn avx2(projector: &Projector, $($arg: $ty),*) {
+            fn avx2(projector: &Projector, $($arg: $ty),*) $(-> $ret)? {
                 projector.$kernel::<true>($($arg),*)
             }
             match simd {
@@ -607,7 +610,7 @@ impl Projector {
         ray_of_point: &[u32],
         table: &RayTable,
         cells: &mut [f32],
-        r2_m2: &mut Vec<f32>,
+        run_nearest: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
         by_angle.clear();
@@ -615,9 +618,9 @@ impl Projector {
         let simd = Simd::best();
         if let Some(runs) = table.binning_runs()
             && points.len() == lut.len()
-            && self.is_identity_at(simd, ray_of_point)
+            && self.is_identity_on(simd, ray_of_point)
         {
-            self.bin_every_ray_on(simd, points, table, runs, cells, r2_m2, by_angle);
+            self.bin_every_ray_on(simd, points, table, runs, cells, run_nearest, by_angle);
             return;
         }
         for (p, &ray) in points.iter().zip(ray_of_point) {
@@ -635,9 +638,8 @@ impl Projector {
 
     /// [`Self::bin_by_ray`] for a scan with a return on every ray, in ray order, compiled for
     /// `simd`: per run of groups a minimum of the squared ranges over the groups, channel for
-    /// channel (vectorised; for groups of 16 or 32 rays, the VLP-16's, taken from the points
-    /// as it goes, else from a pass that writes them to `r2_m2` first), and one update per
-    /// channel and run. The same points reach the same cells as by the scatter, so the image
+    /// channel (vectorised, taken from the points as it goes: [`run_minimum`]), and one
+    /// update per channel and run. The same points reach the same cells as by the scatter, so the image
     /// is the same, bit for bit (a minimum does not depend on the order it is taken in).
     #[allow(clippy::too_many_arguments)]
     fn bin_every_ray_on(
@@ -647,30 +649,22 @@ impl Projector {
         table: &RayTable,
         runs: &[Run],
         cells: &mut [f32],
-        r2_m2: &mut Vec<f32>,
+        run_nearest: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
-        self.runs_on(simd, points, table, runs, cells, r2_m2, by_angle);
+        self.runs_on(simd, points, table, runs, cells, run_nearest, by_angle);
         self.bin_by_angle_on(simd, simd.lane_runs_pay(), by_angle, None, cells);
     }
 
-    /// [`is_identity`] compiled for `simd` (with AVX2 it took a tenth of a scan's binning by
-    /// ray otherwise).
-    fn is_identity_at(&self, simd: Simd, rays: &[u32]) -> bool {
-        let mut identity = false;
-        self.identity_on(simd, rays, &mut identity);
-        identity
-    }
-
     compiled_for_each_level! {
-        /// [`Self::identity_kernel`] compiled for `simd`.
-        fn identity_on => identity_kernel(rays: &[u32], identity: &mut bool)
+        /// Whether `rays` is `0, 1, 2, ...` ([`is_identity`]), compiled for `simd` (as SSE2
+        /// code it took a tenth of a scan's binning by ray).
+        fn is_identity_on => identity_kernel(rays: &[u32]) -> bool
     }
 
-    /// Whether `rays` is `0, 1, 2, ...`, into `identity`.
     #[inline(always)]
-    fn identity_kernel<const ROUND: bool>(&self, rays: &[u32], identity: &mut bool) {
-        *identity = is_identity(rays);
+    fn identity_kernel<const ROUND: bool>(&self, rays: &[u32]) -> bool {
+        is_identity(rays)
     }
 
     compiled_for_each_level! {
@@ -680,13 +674,13 @@ impl Projector {
             table: &RayTable,
             runs: &[Run],
             cells: &mut [f32],
-            r2_m2: &mut Vec<f32>,
+            run_nearest: &mut Vec<f32>,
             by_angle: &mut Vec<Vec3>,
         )
     }
 
-    /// The squared ranges and the per-run minima of [`Self::bin_every_ray_on`]; the points it
-    /// leaves to the kernel are pushed to `by_angle`.
+    /// The per-run minima of [`Self::bin_every_ray_on`] (each run's, per channel, in
+    /// `run_nearest`); the points it leaves to the kernel are pushed to `by_angle`.
     #[inline(always)]
     fn runs_kernel<const ROUND: bool>(
         &self,
@@ -694,75 +688,40 @@ impl Projector {
         table: &RayTable,
         runs: &[Run],
         cells: &mut [f32],
-        r2_m2: &mut Vec<f32>,
+        run_nearest: &mut Vec<f32>,
+        by_angle: &mut Vec<Vec3>,
+    ) {
+        // One loop per group size, so the minimum's own is known in it.
+        match table.group() {
+            16 => self.runs_in_groups::<16>(points, table, runs, cells, run_nearest, by_angle),
+            32 => self.runs_in_groups::<32>(points, table, runs, cells, run_nearest, by_angle),
+            _ => self.runs_in_groups::<0>(points, table, runs, cells, run_nearest, by_angle),
+        }
+    }
+
+    /// [`Self::runs_kernel`] for groups of `G` rays, or of the table's group when `G` is 0.
+    #[inline(always)]
+    fn runs_in_groups<const G: usize>(
+        &self,
+        points: &[Vec3],
+        table: &RayTable,
+        runs: &[Run],
+        cells: &mut [f32],
+        run_nearest: &mut Vec<f32>,
         by_angle: &mut Vec<Vec3>,
     ) {
         let lut = table.cells();
         let g = table.group();
-        match g {
-            16 => return self.fused_runs::<16>(points, lut, runs, cells, by_angle),
-            32 => return self.fused_runs::<32>(points, lut, runs, cells, by_angle),
-            _ => {}
-        }
-        r2_m2.clear();
-        // Points the kernel must decide (degenerate, NaN) do not take part in the minimum.
-        let mut degenerate = 0u32;
-        r2_m2.extend(points.iter().map(|p| {
-            let r2 = squared_range(*p);
-            let ok = r2 >= MIN_BY_RAY_R2_M2;
-            degenerate += u32::from(!ok);
-            if ok { r2 } else { f32::INFINITY }
-        }));
-        // Then one group's running minimum.
-        r2_m2.resize(points.len() + g, 0.0);
-        let (r2_m2, acc) = r2_m2.split_at_mut(points.len());
-        if degenerate > 0 {
-            // Those points read infinity (as do overflowing ones, which never win a cell either
-            // way); the kernel decides them.
-            by_angle.extend(
-                points
-                    .iter()
-                    .zip(lut)
-                    .zip(&*r2_m2)
-                    .filter(|((_, cell), r2)| **cell != BY_ANGLE && **r2 == f32::INFINITY)
-                    .map(|((p, _), _)| *p),
-            );
-        }
+        run_nearest.clear();
+        run_nearest.resize(g, f32::INFINITY);
         for run in runs {
             let first = run.first_group as usize * g;
-            let rays = &r2_m2[first..first + run.groups as usize * g];
-            run_minimum(rays, acc);
-            for (c, (&cell, &nearest)) in lut[first..first + g].iter().zip(acc.iter()).enumerate() {
+            let rays = &points[first..first + run.groups as usize * g];
+            let degenerate = run_minimum::<G>(rays, run_nearest);
+            let channels = &lut[first..first + g];
+            for (c, (&cell, &nearest)) in channels.iter().zip(run_nearest.iter()).enumerate() {
                 if cell == BY_ANGLE {
-                    by_angle.extend((0..run.groups as usize).map(|k| points[first + k * g + c]));
-                } else if let Some(slot) = cells.get_mut(cell as usize) {
-                    keep_nearer(slot, nearest);
-                }
-            }
-        }
-    }
-
-    /// [`Self::runs_kernel`] for groups of `G` rays, in one pass: per run, the squared ranges
-    /// taken from the points as the groups' running minimum (held in registers) goes, with no
-    /// array of them in between (storing and reloading it was a fifth of the time). The same
-    /// minima of the same values, so the same cells, bit for bit.
-    #[inline(always)]
-    fn fused_runs<const G: usize>(
-        &self,
-        points: &[Vec3],
-        lut: &[u32],
-        runs: &[Run],
-        cells: &mut [f32],
-        by_angle: &mut Vec<Vec3>,
-    ) {
-        for run in runs {
-            let first = run.first_group as usize * G;
-            let rays = &points[first..first + run.groups as usize * G];
-            let (nearest, degenerate) = run_minimum_of_points::<G>(rays);
-            let channels = &lut[first..first + G];
-            for (c, (&cell, &nearest)) in channels.iter().zip(&nearest).enumerate() {
-                if cell == BY_ANGLE {
-                    by_angle.extend((0..run.groups as usize).map(|k| rays[k * G + c]));
+                    by_angle.extend((0..run.groups as usize).map(|k| rays[k * g + c]));
                 } else if let Some(slot) = cells.get_mut(cell as usize) {
                     keep_nearer(slot, nearest);
                 }
@@ -772,9 +731,7 @@ impl Projector {
                 by_angle.extend(
                     rays.iter()
                         .enumerate()
-                        .filter(|&(k, p)| {
-                            channels[k % G] != BY_ANGLE && !(squared_range(*p) >= MIN_BY_RAY_R2_M2)
-                        })
+                        .filter(|&(k, p)| channels[k % g] != BY_ANGLE && by_ray_r2(*p).1)
                         .map(|(_, p)| *p),
                 );
             }
@@ -815,7 +772,7 @@ impl Projector {
                     &rays.ray_of_point,
                     t,
                     cells,
-                    &mut scratch.r2_m2,
+                    &mut scratch.run_nearest,
                     &mut scratch.by_angle,
                 )
             }
@@ -835,54 +792,58 @@ impl Projector {
     }
 }
 
-/// The nearest squared range per channel over a run's groups: `rays` holds whole groups of
-/// `acc.len()` values, none NaN (degenerate points read infinity in `r2_m2`).
+/// A point's squared range as binning by ray takes it, and whether the point is degenerate
+/// (below [`MIN_BY_RAY_R2_M2`], or NaN): it then reads infinity, which never wins a cell.
 #[inline(always)]
-fn run_minimum(rays: &[f32], acc: &mut [f32]) {
-    match acc.len() {
-        16 => run_minimum_of::<16>(rays, acc),
-        32 => run_minimum_of::<32>(rays, acc),
-        g => {
+fn by_ray_r2(p: Vec3) -> (f32, bool) {
+    let r2 = squared_range(p);
+    if r2 >= MIN_BY_RAY_R2_M2 {
+        (r2, false)
+    } else {
+        (f32::INFINITY, true)
+    }
+}
+
+/// The nearest squared range per channel over a run's groups, into `acc`: `rays` holds whole
+/// groups of `acc.len()` points (`G`, when it is not 0), read by [`by_ray_r2`]; and whether
+/// any was degenerate.
+#[inline(always)]
+fn run_minimum<const G: usize>(rays: &[Vec3], acc: &mut [f32]) -> bool {
+    match G {
+        0 => {
+            let g = acc.len();
             acc.fill(f32::INFINITY);
+            let mut degenerate = false;
             for group in rays.chunks_exact(g) {
-                for (a, &d) in acc.iter_mut().zip(group) {
-                    *a = a.min(d);
+                for (a, p) in acc.iter_mut().zip(group) {
+                    let (d, odd) = by_ray_r2(*p);
+                    degenerate |= odd;
+                    keep_nearer(a, d);
                 }
             }
+            degenerate
         }
+        _ => run_minimum_of::<G>(rays, acc),
     }
 }
 
-/// [`run_minimum`] for groups of `G` rays, the running minimum held in registers (as a
-/// select on a slice, it became a masked store with AVX2, microcoded on AMD: 3x slower).
+/// [`run_minimum`] for groups of `G` rays (the VLP-16's 16 and 32), the running minimum held
+/// in registers (as a select on a slice, it became a masked store with AVX2, microcoded on
+/// AMD: 3x slower), with no array of the squared ranges in between (storing and reloading
+/// one was a fifth of the time).
 #[inline(always)]
-fn run_minimum_of<const G: usize>(rays: &[f32], acc: &mut [f32]) {
-    let mut nearest = [f32::INFINITY; G];
-    for group in rays.chunks_exact(G) {
-        for (m, &d) in nearest.iter_mut().zip(group) {
-            *m = if d < *m { d } else { *m };
-        }
-    }
-    acc.copy_from_slice(&nearest);
-}
-
-/// Per channel, the nearest squared range over `rays`, whole groups of `G` points, the
-/// degenerate ones (below [`MIN_BY_RAY_R2_M2`], NaN) read as infinity; and whether there were
-/// any. The running minimum is held in registers.
-#[inline(always)]
-fn run_minimum_of_points<const G: usize>(rays: &[Vec3]) -> ([f32; G], bool) {
+fn run_minimum_of<const G: usize>(rays: &[Vec3], acc: &mut [f32]) -> bool {
     let mut nearest = [f32::INFINITY; G];
     let mut degenerate = false;
     for group in rays.chunks_exact(G) {
         for (m, p) in nearest.iter_mut().zip(group) {
-            let r2 = squared_range(*p);
-            let ok = r2 >= MIN_BY_RAY_R2_M2;
-            degenerate |= !ok;
-            let d = if ok { r2 } else { f32::INFINITY };
-            *m = if d < *m { d } else { *m };
+            let (d, odd) = by_ray_r2(*p);
+            degenerate |= odd;
+            keep_nearer(m, d);
         }
     }
-    (nearest, degenerate)
+    acc.copy_from_slice(&nearest);
+    degenerate
 }
 
 /// Lanes of [`LaneRuns`]: 16, the VLP-16's channel count, so that with its rays in
@@ -988,8 +949,8 @@ fn keep_nearer(c: &mut f32, d: f32) {
 #[derive(Debug, Clone, Default)]
 struct Scratch {
     cells: Vec<f32>,
-    /// Squared range per ray, then one group's running minima (the every-ray path) [m²].
-    r2_m2: Vec<f32>,
+    /// One run's nearest squared range per channel (the every-ray path) [m²].
+    run_nearest: Vec<f32>,
     by_angle: Vec<Vec3>,
 }
 
@@ -1448,6 +1409,29 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A sensor of 8 lasers (every other VLP-16 row) and 1800 azimuths: groups of 8 rays,
+    /// which the runs' minimum takes by its general path (not the 16- or 32-ray one).
+    #[test]
+    fn a_scan_in_groups_of_eight_rays_bins_by_runs_to_the_image_of_the_angle_kernel() {
+        let rays: Arc<[Vec3]> = (0..1800)
+            .flat_map(|a| {
+                let az = TAU * f64::from(a) / 1800.0;
+                (0..8).map(move |ch| dir(az, (-15.0 + 4.0 * f64::from(ch)).to_radians()).as_vec3())
+            })
+            .collect();
+        let ranges = test_ranges(rays.len(), 0.0, 5);
+        let pose = Pose::new(DVec3::new(2.0, 1.0, 0.5), 1.0);
+        let scan = Arc::new(scan_of(&rays, pose, |i| ranges[i]));
+        let mut w = Window::new(cfg()).unwrap();
+        w.push(Arc::clone(&scan));
+        let by_runs = w.stack(&pose);
+        let table = w.table.as_ref().unwrap();
+        assert_eq!(table.group(), 8);
+        assert!(table.binning_runs().is_some());
+        let by_angle = Projector::new(cfg()).unwrap().project_scan(&scan, &pose);
+        assert!(same_bits(by_runs[0].as_slice(), by_angle.as_slice()));
     }
 
     #[test]
