@@ -4,8 +4,9 @@
 //! A lane's indices are its walk's voxels in order from the voxel it is in (each move the one
 //! [`Dda::step`] makes, by the moved axis's stride); once its walk has ended a lane repeats its
 //! last index. For work per voxel that depends neither on the order of the walks nor on repeats
-//! (marking voxels seen), where one scalar walk's branches on which axis moves next, unknown to
-//! the branch predictor, cost more than stepping every lane through selects.
+//! (marking voxels seen, freeing a map's voxels), where one scalar walk's branches on which
+//! axis moves next, unknown to the branch predictor, cost more than stepping every lane through
+//! selects.
 
 use std::array::from_fn;
 
@@ -139,6 +140,11 @@ impl Lanes {
     /// The linear index of the voxel lane `lane` is in.
     pub fn index(&self, lane: usize) -> u32 {
         self.index[lane]
+    }
+
+    /// Moves left in lane `lane`'s walk (0 for a parked lane).
+    pub fn left(&self, lane: usize) -> u32 {
+        self.left[lane]
     }
 
     /// Moves left in the lanes' longest walk.

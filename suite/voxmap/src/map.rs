@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Integration, MapConfig, MapError};
 use crate::dense::{DenseGrid, RayGrid};
 use crate::hash::FastHasherBuilder;
-use voxel::{Dda, FAN_WIDTH, Fan};
+use voxel::{Dda, FAN_WIDTH, Fan, LANES, Lanes};
 
 /// Voxels along each edge of a block.
 pub const BLOCK_VOXELS: i32 = 16;
@@ -308,6 +308,60 @@ fn free_if_unknown(cell: &mut u8, free: &mut u64) {
     *free += u64::from(unknown);
 }
 
+/// The box the exact integration walks rays in lockstep in ([`Lanes`]): a dense index
+/// around the sensor, 512 x 512 x 16384 voxels (x in bits 0-8 of a `u32`, y in 9-17, z in
+/// 18-31), its corner on a block corner, so the index's bits name a voxel's block
+/// ([`LANE_BLOCK_BITS`]) and its place in the block.
+const LANE_BOX: IVec3 = IVec3::new(512, 512, 16384);
+/// The bits of a lane index that name its block: x 4-8, y 13-17, z 22-31.
+const LANE_BLOCK_BITS: u32 = 0xffc3_e1f0;
+/// Rows of lane indices a lane walk writes at a time.
+const LANE_ROWS: usize = 32;
+
+/// The sensor's place in the lane box: the box's corner (a block corner, the sensor's voxel
+/// at least 240 voxels from each side along x and y), and the sensor voxel's lane index;
+/// `None` for a sensor voxel too near the ends of `i32`.
+fn lane_box(sensor: IVec3) -> Option<(IVec3, u32)> {
+    let half = (LANE_BOX / 2).as_i64vec3();
+    let corner = ((sensor.as_i64vec3() - half) >> BLOCK_SHIFT as i64) << BLOCK_SHIFT as i64;
+    let far = corner + LANE_BOX.as_i64vec3();
+    if corner.min_element() < i64::from(i32::MIN) || far.max_element() > i64::from(i32::MAX) {
+        return None;
+    }
+    let corner = corner.as_ivec3();
+    Some((corner, lane_index(sensor - corner)))
+}
+
+/// The lane index of offset `d` from the lane box's corner (inside the box).
+#[inline]
+fn lane_index(d: IVec3) -> u32 {
+    d.x as u32 | (d.y as u32) << 9 | (d.z as u32) << 18
+}
+
+/// Is voxel `v` inside the lane box with corner `corner`?
+#[inline]
+fn in_lane_box(v: IVec3, corner: IVec3) -> bool {
+    let d = v.as_i64vec3() - corner.as_i64vec3();
+    d.cmpge(glam::I64Vec3::ZERO).all() && d.cmplt(LANE_BOX.as_i64vec3()).all()
+}
+
+/// The per-move index strides of a lane walk with step `signs`.
+fn lane_strides(signs: IVec3) -> [i64; 3] {
+    [
+        i64::from(signs.x),
+        i64::from(signs.y) << 9,
+        i64::from(signs.z) << 18,
+    ]
+}
+
+/// The working set of the lockstep walks of one integration.
+struct LaneWork {
+    lanes: Lanes,
+    rows: [[u32; LANES]; LANE_ROWS],
+    /// The fan's rays in the lane box: moves (top 24 bits) and place in the fan.
+    queue: Vec<u32>,
+}
+
 /// Words of a block's bit set (a bit per voxel).
 const BLOCK_WORDS: usize = BLOCK_LEN / 64;
 
@@ -488,6 +542,10 @@ impl VoxelMap {
     /// occupied voxel, so the result does not depend on the order of rays or scans.
     /// Non-finite points (and a non-finite origin) are ignored.
     ///
+    /// The rays whose walks stay in a box of 512 x 512 x 16384 voxels around the sensor (at
+    /// least 240 voxels, 48 m at 0.2 m, along x and y) walk [`LANES`] at a time in lockstep
+    /// ([`Lanes`]), the rest alone; the voxels are the same ([`Dda`]'s).
+    ///
     /// That is [`Integration::Exact`], the default; [`Integration::Fast`] walks fewer voxels
     /// (see it), each half of the scan on its own.
     pub fn integrate(&mut self, origin: Vec3, points_world: &[Vec3]) {
@@ -582,6 +640,18 @@ impl VoxelMap {
 
     /// [`Self::integrate`], each ray's first `skip_m` [m] jumped (voxels known already).
     fn integrate_jumping(&mut self, origin: Vec3, points_world: &[Vec3], skip_m: f32) {
+        self.integrate_jumping_by(origin, points_world, skip_m, true);
+    }
+
+    /// [`Self::integrate_jumping`], the rays inside the lane box walked in lockstep when
+    /// `lanes` (else each alone: the walk the lanes must agree with, voxel for voxel).
+    fn integrate_jumping_by(
+        &mut self,
+        origin: Vec3,
+        points_world: &[Vec3],
+        skip_m: f32,
+        lanes: bool,
+    ) {
         if !origin.is_finite() {
             return;
         }
@@ -589,6 +659,11 @@ impl VoxelMap {
         let mut cache = BlockCache::default();
         // The rays go by fans (their walks set up together), in the points' order.
         let mut fan = Box::new(Fan::new());
+        let mut work = Box::new(LaneWork {
+            lanes: Lanes::new(),
+            rows: [[0; LANES]; LANE_ROWS],
+            queue: Vec::with_capacity(FAN_WIDTH),
+        });
         // Per ray of a fan: its end, and its return when that is a hit.
         let (mut ends, mut hits) = (Vec::with_capacity(FAN_WIDTH), Vec::with_capacity(FAN_WIDTH));
         for points in points_world.chunks(FAN_WIDTH) {
@@ -601,7 +676,18 @@ impl VoxelMap {
                 }
             }
             fan.set(origin, &ends, self.cfg.voxel_m);
+            // The rays inside the lane box walk in lockstep; the rest alone.
+            let lane_box = lane_box(fan.first_voxel()).filter(|_| lanes);
+            work.queue.clear();
             for (i, &hit) in hits.iter().enumerate() {
+                if let Some((corner, _)) = lane_box
+                    && fan.in_lanes(i)
+                    && in_lane_box(fan.end_voxel(i), corner)
+                {
+                    work.queue
+                        .push((fan.moves(i).min(0xff_ffff) as u32) << 8 | i as u32);
+                    continue;
+                }
                 self.clear_ray(
                     fan.walk(i),
                     fan.length_m(i),
@@ -609,11 +695,97 @@ impl VoxelMap {
                     skip_m,
                     &mut cache,
                 );
-                if let Some(p) = hit {
-                    self.mark_hit(self.voxel_of(p), &mut cache);
-                }
+            }
+            if let Some(lane_box) = lane_box {
+                self.clear_lanes(&fan, lane_box, skip_m, &mut work, &mut cache);
+            }
+            // After the fan's frees: a hit raises its voxel over free, so the lanes may free
+            // a hit's own voxel (the walk alone leaves it out).
+            for &p in hits.iter().flatten() {
+                self.mark_hit(self.voxel_of(p), &mut cache);
             }
         }
+    }
+
+    /// Frees the unknown voxels of the queued rays of `fan` (`work.queue`: inside the lane box
+    /// `(corner, index of the sensor's voxel)`), [`LANES`] at a time in lockstep, longest
+    /// first, each jumping its first `skip_m` [m] as [`Self::clear_ray`] does; a ray's last
+    /// voxel is freed too (a hit's is marked after).
+    fn clear_lanes(
+        &mut self,
+        fan: &Fan,
+        (corner, start): (IVec3, u32),
+        skip_m: f32,
+        work: &mut LaneWork,
+        cache: &mut BlockCache,
+    ) {
+        let LaneWork { lanes, rows, queue } = work;
+        queue.sort_unstable_by(|a, b| b.cmp(a));
+        let corner_key = corner >> BLOCK_SHIFT;
+        let mut freed = 0u64;
+        for group in queue.chunks(LANES) {
+            let mut t = [0.0; LANES];
+            for (lane, &key) in group.iter().enumerate() {
+                let i = (key & 0xff) as usize;
+                let loaded = lanes.load_fan(lane, fan, i, start, lane_strides(fan.step_signs(i)));
+                debug_assert!(loaded, "a queued ray is in the fan's lanes");
+                let length_m = fan.length_m(i);
+                if skip_m > 0.0 && length_m > 0.0 {
+                    t[lane] = skip_m / length_m;
+                }
+            }
+            for lane in group.len()..LANES {
+                lanes.park(lane, start);
+            }
+            lanes.advance_to(&t);
+            // Voxels left per lane, the one it is in included (none for a spare lane).
+            let voxels: [usize; LANES] = std::array::from_fn(|l| {
+                if l < group.len() {
+                    lanes.left(l) as usize + 1
+                } else {
+                    0
+                }
+            });
+            let longest = voxels.iter().copied().max().unwrap_or(0);
+            let mut done = 0;
+            while done < longest {
+                let n = (longest - done).min(LANE_ROWS);
+                lanes.run(&mut rows[..n]);
+                for (l, &count) in voxels.iter().enumerate() {
+                    let rows = &rows[..count.saturating_sub(done).min(n)];
+                    // The lane's voxels by block: a block's place is found once per stay.
+                    let mut r = 0;
+                    while r < rows.len() {
+                        let id = rows[r][l] & LANE_BLOCK_BITS;
+                        let key = corner_key
+                            + IVec3::new(
+                                (id >> 4 & 31) as i32,
+                                (id >> 13 & 31) as i32,
+                                (id >> 22) as i32,
+                            );
+                        let at = cache.index(self, key);
+                        let block: &mut Block = &mut self.arena[at as usize];
+                        while let Some(row) = rows.get(r)
+                            && row[l] & LANE_BLOCK_BITS == id
+                        {
+                            let x = row[l];
+                            let local = (x & 15) | (x >> 5 & 0xf0) | (x >> 10 & 0xf00);
+                            let cell = &mut block[local as usize];
+                            // A branch here, not the walk alone's branch-free update: no walk
+                            // branches beside it, and a place seen (most voxels known) skips
+                            // the store (scan already mapped 5.9 against 6.6 ms).
+                            if *cell == UNKNOWN {
+                                *cell = FREE;
+                                freed += 1;
+                            }
+                            r += 1;
+                        }
+                    }
+                }
+                done += n;
+            }
+        }
+        self.free += freed;
     }
 
     /// [`Self::integrate`] on two threads (rayon): the second half of the points goes into a
@@ -1678,6 +1850,52 @@ mod tests {
         /// scan: its rays jump the known start, on one thread or two, and the map is the one
         /// integration without jumps makes, voxel for voxel and count for count. Steep scans
         /// climb beyond the fan the first scan knew.
+        /// The rays walked in lockstep free what each walked alone frees: the same blocks,
+        /// voxel for voxel, and the same counts, with jumps (a room known around the sensor),
+        /// rays beyond the lane box and the ray limit, far sensors and every margin.
+        #[test]
+        fn lockstep_walks_make_the_same_map(
+            origin in prop_oneof![
+                pt(2.0),
+                (-40_000..40_000i32, -40_000..40_000i32, -2000..2000i32)
+                    .prop_map(|(x, y, z)| Vec3::new(x as f32, y as f32, z as f32) * 0.2 + 0.05),
+            ],
+            rays in proptest::collection::vec((0.0..6.3f32, -0.6..0.6f32, 0.01..70.0f32), 1..300),
+            known_m in 0.0..4.0f32,
+            margin in 0u32..=2,
+        ) {
+            let cfg = MapConfig { occupied_margin_voxels: margin, ..MapConfig::default() };
+            let toward = |az: f32, el: f32| Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            let room: Vec<Vec3> = (0..21 * 900)
+                .map(|i| {
+                    let el = (-20.0 + 2.0 * (i % 21) as f32).to_radians();
+                    let az = (i / 21) as f32 * 0.4f32.to_radians();
+                    origin + toward(az, el) * known_m
+                })
+                .collect();
+            let scan: Vec<Vec3> = rays
+                .iter()
+                .cycle()
+                .take(voxel::JUMP_MIN_POINTS.max(rays.len()))
+                .map(|&(az, el, r)| origin + toward(az, el) * r)
+                .collect();
+            let mut by_lanes = VoxelMap::new(cfg.clone()).unwrap();
+            let mut alone = VoxelMap::new(cfg).unwrap();
+            for (m, lanes) in [(&mut by_lanes, true), (&mut alone, false)] {
+                for points in [&room, &scan] {
+                    let skip_m = m.known_start_m(origin, points);
+                    m.integrate_jumping_by(origin, points, skip_m, lanes);
+                }
+            }
+            prop_assert_eq!(by_lanes.counts(), alone.counts());
+            prop_assert_eq!(by_lanes.counts(), recount(&by_lanes));
+            prop_assert_eq!(by_lanes.blocks.len(), alone.blocks.len());
+            for (key, &at) in &alone.blocks {
+                let other = by_lanes.block(*key);
+                prop_assert!(other == Some(&*alone.arena[at as usize]), "block {}", key);
+            }
+        }
+
         #[test]
         fn a_jumped_start_makes_the_same_map(
             origin in prop_oneof![
