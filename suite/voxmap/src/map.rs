@@ -318,18 +318,15 @@ const LANE_BLOCK_BITS: u32 = 0xffc3_e1f0;
 /// Rows of lane indices a lane walk writes at a time.
 const LANE_ROWS: usize = 32;
 
-/// The sensor's place in the lane box: the box's corner (a block corner, the sensor's voxel
-/// at least 240 voxels from each side along x and y), and the sensor voxel's lane index;
-/// `None` for a sensor voxel too near the ends of `i32`.
-fn lane_box(sensor: IVec3) -> Option<(IVec3, u32)> {
+/// The corner of the lane box around the sensor's voxel `sensor`: a block corner, the
+/// sensor's voxel at least 240 voxels from each side along x and y; `None` for a sensor voxel
+/// too near the ends of `i32`.
+fn lane_box(sensor: IVec3) -> Option<IVec3> {
     let half = (LANE_BOX / 2).as_i64vec3();
     let corner = ((sensor.as_i64vec3() - half) >> BLOCK_SHIFT as i64) << BLOCK_SHIFT as i64;
     let far = corner + LANE_BOX.as_i64vec3();
-    if corner.min_element() < i64::from(i32::MIN) || far.max_element() > i64::from(i32::MAX) {
-        return None;
-    }
-    let corner = corner.as_ivec3();
-    Some((corner, lane_index(sensor - corner)))
+    (corner.min_element() >= i64::from(i32::MIN) && far.max_element() <= i64::from(i32::MAX))
+        .then(|| corner.as_ivec3())
 }
 
 /// The lane index of offset `d` from the lane box's corner (inside the box).
@@ -354,12 +351,20 @@ fn lane_strides(signs: IVec3) -> [i64; 3] {
     ]
 }
 
+/// Voxels a ray must have left (after its jump) to walk in lockstep; shorter walks go alone.
+/// (Every ray in the box in lockstep, jumped there too, made gb on the mine 1.05x slower,
+/// though the benches' tube scan ran faster: many of the mine's rays are short after the jump,
+/// and a group waited on its longest jump.)
+const LANE_MIN_VOXELS: u64 = 24;
+
 /// The working set of the lockstep walks of one integration.
 struct LaneWork {
     lanes: Lanes,
     rows: [[u32; LANES]; LANE_ROWS],
-    /// The fan's rays in the lane box: moves (top 24 bits) and place in the fan.
+    /// The fan's rays that walk in lockstep: voxels left (top 24 bits), place in the fan.
     queue: Vec<u32>,
+    /// By place in the fan: the queued rays' walks, jumped.
+    walks: [Dda; FAN_WIDTH],
 }
 
 /// Words of a block's bit set (a bit per voxel).
@@ -663,6 +668,7 @@ impl VoxelMap {
             lanes: Lanes::new(),
             rows: [[0; LANES]; LANE_ROWS],
             queue: Vec::with_capacity(FAN_WIDTH),
+            walks: std::array::from_fn(|_| Dda::new(Vec3::ZERO, Vec3::ZERO, 1.0)),
         });
         // Per ray of a fan: its end, and its return when that is a hit.
         let (mut ends, mut hits) = (Vec::with_capacity(FAN_WIDTH), Vec::with_capacity(FAN_WIDTH));
@@ -676,28 +682,26 @@ impl VoxelMap {
                 }
             }
             fan.set(origin, &ends, self.cfg.voxel_m);
-            // The rays inside the lane box walk in lockstep; the rest alone.
-            let lane_box = lane_box(fan.first_voxel()).filter(|_| lanes);
+            // Each ray jumps its first skip_m alone; those with many voxels left inside the
+            // lane box then walk in lockstep, the rest alone.
+            let corner = lane_box(fan.first_voxel()).filter(|_| lanes);
             work.queue.clear();
             for (i, &hit) in hits.iter().enumerate() {
-                if let Some((corner, _)) = lane_box
-                    && fan.in_lanes(i)
-                    && in_lane_box(fan.end_voxel(i), corner)
+                let mut walk = fan.walk(i);
+                walk.advance_m(skip_m, fan.length_m(i));
+                if let Some(corner) = corner
+                    && walk.len_left() > LANE_MIN_VOXELS
+                    && in_lane_box(walk.end(), corner)
                 {
                     work.queue
-                        .push((fan.moves(i).min(0xff_ffff) as u32) << 8 | i as u32);
+                        .push((walk.len_left().min(0xff_ffff) as u32) << 8 | i as u32);
+                    work.walks[i] = walk;
                     continue;
                 }
-                self.clear_ray(
-                    fan.walk(i),
-                    fan.length_m(i),
-                    hit.is_some(),
-                    skip_m,
-                    &mut cache,
-                );
+                self.clear_ray(walk, fan.length_m(i), hit.is_some(), 0.0, &mut cache);
             }
-            if let Some(lane_box) = lane_box {
-                self.clear_lanes(&fan, lane_box, skip_m, &mut work, &mut cache);
+            if let Some(corner) = corner {
+                self.clear_lanes(corner, &mut work, &mut cache);
             }
             // After the fan's frees: a hit raises its voxel over free, so the lanes may free
             // a hit's own voxel (the walk alone leaves it out).
@@ -707,37 +711,32 @@ impl VoxelMap {
         }
     }
 
-    /// Frees the unknown voxels of the queued rays of `fan` (`work.queue`: inside the lane box
-    /// `(corner, index of the sensor's voxel)`), [`LANES`] at a time in lockstep, longest
-    /// first, each jumping its first `skip_m` [m] as [`Self::clear_ray`] does; a ray's last
-    /// voxel is freed too (a hit's is marked after).
-    fn clear_lanes(
-        &mut self,
-        fan: &Fan,
-        (corner, start): (IVec3, u32),
-        skip_m: f32,
-        work: &mut LaneWork,
-        cache: &mut BlockCache,
-    ) {
-        let LaneWork { lanes, rows, queue } = work;
+    /// Frees the unknown voxels of the queued walks (`work.queue`, `work.walks`: jumped
+    /// already, inside the lane box with corner `corner`), [`LANES`] at a time in lockstep,
+    /// longest first; a ray's last voxel is freed too (a hit's is marked after).
+    fn clear_lanes(&mut self, corner: IVec3, work: &mut LaneWork, cache: &mut BlockCache) {
+        let LaneWork {
+            lanes,
+            rows,
+            queue,
+            walks,
+        } = work;
         queue.sort_unstable_by(|a, b| b.cmp(a));
         let corner_key = corner >> BLOCK_SHIFT;
         let mut freed = 0u64;
         for group in queue.chunks(LANES) {
-            let mut t = [0.0; LANES];
             for (lane, &key) in group.iter().enumerate() {
-                let i = (key & 0xff) as usize;
-                let loaded = lanes.load_fan(lane, fan, i, start, lane_strides(fan.step_signs(i)));
-                debug_assert!(loaded, "a queued ray is in the fan's lanes");
-                let length_m = fan.length_m(i);
-                if skip_m > 0.0 && length_m > 0.0 {
-                    t[lane] = skip_m / length_m;
-                }
+                let walk = &walks[(key & 0xff) as usize];
+                let index = lane_index(walk.voxel() - corner);
+                let loaded = lanes.load(lane, walk, index, lane_strides(walk.step_signs()));
+                debug_assert!(
+                    loaded,
+                    "a queued walk has fewer moves than the lane box voxels"
+                );
             }
             for lane in group.len()..LANES {
-                lanes.park(lane, start);
+                lanes.park(lane, 0);
             }
-            lanes.advance_to(&t);
             // Voxels left per lane, the one it is in included (none for a spare lane).
             let voxels: [usize; LANES] = std::array::from_fn(|l| {
                 if l < group.len() {
