@@ -634,8 +634,8 @@ impl VoxelMap {
     }
 
     /// How far [m] every ray of the scan can jump through voxels this map already knows
-    /// (free or occupied, which a free ray does not change): the stretch
-    /// [`Self::clear_ray`] jumps ([`voxel::jump_start_m`]).
+    /// (free or occupied, which a free ray does not change): the stretch every walk of
+    /// [`Self::integrate_jumping`] jumps ([`voxel::jump_start_m`]).
     fn known_start_m(&self, origin: Vec3, points_world: &[Vec3]) -> f32 {
         let mut cursor = Cursor::new(self);
         voxel::jump_start_m(origin, points_world, self.cfg.voxel_m, |v| {
@@ -661,6 +661,8 @@ impl VoxelMap {
             return;
         }
         let max_m = self.cfg.max_ray_m;
+        // Every walk starts in the sensor's voxel (the fan's first voxel).
+        let corner = lane_box(voxel_of(origin, self.cfg.voxel_m)).filter(|_| lanes);
         let mut cache = BlockCache::default();
         // The rays go by fans (their walks set up together), in the points' order.
         let mut fan = Box::new(Fan::new());
@@ -682,9 +684,8 @@ impl VoxelMap {
                 }
             }
             fan.set(origin, &ends, self.cfg.voxel_m);
-            // Each ray jumps its first skip_m alone; those with many voxels left inside the
-            // lane box then walk in lockstep, the rest alone.
-            let corner = lane_box(fan.first_voxel()).filter(|_| lanes);
+            // Each ray jumps its first skip_m alone; those with more than LANE_MIN_VOXELS
+            // voxels left inside the lane box then walk in lockstep, the rest alone.
             work.queue.clear();
             for (i, &hit) in hits.iter().enumerate() {
                 let mut walk = fan.walk(i);
@@ -698,15 +699,22 @@ impl VoxelMap {
                     work.walks[i] = walk;
                     continue;
                 }
-                self.clear_ray(walk, fan.length_m(i), hit.is_some(), 0.0, &mut cache);
+                self.clear_ray(walk, hit.is_some(), &mut cache);
+                if corner.is_none()
+                    && let Some(p) = hit
+                {
+                    // Without lanes, each hit right after its ray: the order the lanes'
+                    // (below) must give the same map as.
+                    self.mark_hit(self.voxel_of(p), &mut cache);
+                }
             }
             if let Some(corner) = corner {
                 self.clear_lanes(corner, &mut work, &mut cache);
-            }
-            // After the fan's frees: a hit raises its voxel over free, so the lanes may free
-            // a hit's own voxel (the walk alone leaves it out).
-            for &p in hits.iter().flatten() {
-                self.mark_hit(self.voxel_of(p), &mut cache);
+                // After the fan's frees: a hit raises its voxel over free, so the lanes may
+                // free a hit's own voxel (the walk alone leaves it out).
+                for &p in hits.iter().flatten() {
+                    self.mark_hit(self.voxel_of(p), &mut cache);
+                }
             }
         }
     }
@@ -729,10 +737,9 @@ impl VoxelMap {
                 let walk = &walks[(key & 0xff) as usize];
                 let index = lane_index(walk.voxel() - corner);
                 let loaded = lanes.load(lane, walk, index, lane_strides(walk.step_signs()));
-                debug_assert!(
-                    loaded,
-                    "a queued walk has fewer moves than the lane box voxels"
-                );
+                debug_assert!(loaded, "a queued walk of more than u32::MAX moves");
+                // The lane's voxels below: its moves and the one it is in.
+                debug_assert_eq!(u64::from(lanes.left(lane)) + 1, walk.len_left());
             }
             for lane in group.len()..LANES {
                 lanes.park(lane, 0);
@@ -750,12 +757,12 @@ impl VoxelMap {
             while done < longest {
                 let n = (longest - done).min(LANE_ROWS);
                 lanes.run(&mut rows[..n]);
-                for (l, &count) in voxels.iter().enumerate() {
-                    let rows = &rows[..count.saturating_sub(done).min(n)];
+                for (l, &count) in voxels.iter().enumerate().take(group.len()) {
+                    let lane_rows = &rows[..count.saturating_sub(done).min(n)];
                     // The lane's voxels by block: a block's place is found once per stay.
                     let mut r = 0;
-                    while r < rows.len() {
-                        let id = rows[r][l] & LANE_BLOCK_BITS;
+                    while r < lane_rows.len() {
+                        let id = lane_rows[r][l] & LANE_BLOCK_BITS;
                         let key = corner_key
                             + IVec3::new(
                                 (id >> 4 & 31) as i32,
@@ -764,7 +771,7 @@ impl VoxelMap {
                             );
                         let at = cache.index(self, key);
                         let block: &mut Block = &mut self.arena[at as usize];
-                        while let Some(row) = rows.get(r)
+                        while let Some(row) = lane_rows.get(r)
                             && row[l] & LANE_BLOCK_BITS == id
                         {
                             let x = row[l];
@@ -843,24 +850,15 @@ impl VoxelMap {
         }
     }
 
-    /// Frees the unknown voxels of a ray, walked by `walk` (its [`Dda`]), `length_m` long,
-    /// the last one excluded if `exclude_last`; the walk jumps its first `skip_m` [m]
-    /// (known voxels: see [`Self::known_start_m`]).
+    /// Frees the unknown voxels of a ray from the voxel its walk `walk` (its [`Dda`]) is in
+    /// on (the walk has jumped the known voxels already: see [`Self::known_start_m`]), the
+    /// last one excluded if `exclude_last`.
     ///
     /// The walk goes by moves ([`Dda::step`]): within a block the voxel's index moves by the
     /// axis's stride, and a count per axis of the moves left before the block's edge tells
     /// when a move leaves the block.
-    fn clear_ray(
-        &mut self,
-        mut walk: Dda,
-        length_m: f32,
-        exclude_last: bool,
-        skip_m: f32,
-        cache: &mut BlockCache,
-    ) {
+    fn clear_ray(&mut self, mut walk: Dda, exclude_last: bool, cache: &mut BlockCache) {
         let mut todo = walk.len_left().saturating_sub(u64::from(exclude_last));
-        // The voxels entered in the first skip_m are known: nothing to free.
-        todo = todo.saturating_sub(walk.advance_m(skip_m, length_m));
         if todo == 0 {
             return;
         }
@@ -944,7 +942,11 @@ impl VoxelMap {
             for dz in -m..=m {
                 for dy in -m..=m {
                     for dx in -m..=m {
-                        let (key, j) = split(v + IVec3::new(dx, dy, dz));
+                        // A neighbour past the ends of the lattice does not exist.
+                        let Some(n) = v.checked_add(IVec3::new(dx, dy, dz)) else {
+                            continue;
+                        };
+                        let (key, j) = split(n);
                         let at = cache.index(self, key);
                         let block = &mut self.arena[at as usize];
                         occupy(
@@ -1845,25 +1847,32 @@ mod tests {
             }
         }
 
-        /// A place known around the sensor (a dense fan of returns on a sphere first), then a
-        /// scan: its rays jump the known start, on one thread or two, and the map is the one
-        /// integration without jumps makes, voxel for voxel and count for count. Steep scans
-        /// climb beyond the fan the first scan knew.
-        /// The rays walked in lockstep free what each walked alone frees: the same blocks,
-        /// voxel for voxel, and the same counts, with jumps (a room known around the sensor),
-        /// rays beyond the lane box and the ray limit, far sensors and every margin.
+        /// The rays walked in lockstep (their hits marked after the fan) make the map the
+        /// walks alone make (each hit marked after its ray): the same blocks, voxel for voxel,
+        /// and the same counts, with jumps (a room known around the sensor), rays beyond the
+        /// lane box and the ray limit, non-finite returns, voxels lowered by `set_state_at`,
+        /// sensors far out or at the ends of the lattice, and every margin and voxel size.
         #[test]
         fn lockstep_walks_make_the_same_map(
             origin in prop_oneof![
-                pt(2.0),
-                (-40_000..40_000i32, -40_000..40_000i32, -2000..2000i32)
+                4 => pt(2.0),
+                4 => (-40_000..40_000i32, -40_000..40_000i32, -2000..2000i32)
                     .prop_map(|(x, y, z)| Vec3::new(x as f32, y as f32, z as f32) * 0.2 + 0.05),
+                // Sensors whose lane box would leave the lattice (walks alone).
+                1 => Just(Vec3::new(-4.294_967e8, 1.0, 0.5)),
+                1 => Just(Vec3::new(3.0, 4.294_967e8, 0.5)),
             ],
             rays in proptest::collection::vec((0.0..6.3f32, -0.6..0.6f32, 0.01..70.0f32), 1..300),
             known_m in 0.0..4.0f32,
-            margin in 0u32..=2,
+            margin in 0u32..=3,
+            voxel_m in prop_oneof![Just(0.2f32), 0.05..0.5f32],
+            lowered in proptest::collection::vec((-20..20i32, -20..20i32, -5..5i32), 0..20),
         ) {
-            let cfg = MapConfig { occupied_margin_voxels: margin, ..MapConfig::default() };
+            let cfg = MapConfig {
+                occupied_margin_voxels: margin,
+                voxel_m,
+                ..MapConfig::default()
+            };
             let toward = |az: f32, el: f32| Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
             let room: Vec<Vec3> = (0..21 * 900)
                 .map(|i| {
@@ -1876,7 +1885,14 @@ mod tests {
                 .iter()
                 .cycle()
                 .take(voxel::JUMP_MIN_POINTS.max(rays.len()))
-                .map(|&(az, el, r)| origin + toward(az, el) * r)
+                .enumerate()
+                .map(|(i, &(az, el, r))| {
+                    if i % 97 == 5 {
+                        Vec3::new(f32::NAN, 0.0, 0.0)
+                    } else {
+                        origin + toward(az, el) * r
+                    }
+                })
                 .collect();
             let mut by_lanes = VoxelMap::new(cfg.clone()).unwrap();
             let mut alone = VoxelMap::new(cfg).unwrap();
@@ -1884,6 +1900,11 @@ mod tests {
                 for points in [&room, &scan] {
                     let skip_m = m.known_start_m(origin, points);
                     m.integrate_jumping_by(origin, points, skip_m, lanes);
+                    // Voxels lowered (hits' neighbourhoods among them) before the next scan.
+                    let sensor = m.voxel_of(origin);
+                    for v in lowered.iter().filter_map(|&(x, y, z)| sensor.checked_add(IVec3::new(x, y, z))) {
+                        m.set_state_at(v, VoxelState::Unknown);
+                    }
                 }
             }
             prop_assert_eq!(by_lanes.counts(), alone.counts());
@@ -1895,6 +1916,10 @@ mod tests {
             }
         }
 
+        /// A place known around the sensor (a dense fan of returns on a sphere first), then a
+        /// scan: its rays jump the known start, on one thread or two, and the map is the one
+        /// integration without jumps makes, voxel for voxel and count for count. Steep scans
+        /// climb beyond the fan the first scan knew.
         #[test]
         fn a_jumped_start_makes_the_same_map(
             origin in prop_oneof![
