@@ -1740,6 +1740,23 @@ mod tests {
         assert!(!d.box_free(Vec3::NAN, half));
     }
 
+    /// The unit direction at azimuth `az` and elevation `el` [rad].
+    fn toward(az: f32, el: f32) -> Vec3 {
+        Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin())
+    }
+
+    /// Returns on a sphere of `radius_m` around `origin`: 21 channels 2 degrees apart (to 20
+    /// degrees) x 900 azimuths, a place known around the sensor once integrated.
+    fn known_room(origin: Vec3, radius_m: f32) -> Vec<Vec3> {
+        (0..21 * 900)
+            .map(|i| {
+                let el = (-20.0 + 2.0 * (i % 21) as f32).to_radians();
+                let az = (i / 21) as f32 * 0.4f32.to_radians();
+                origin + toward(az, el) * radius_m
+            })
+            .collect()
+    }
+
     fn pt(r: f32) -> impl Strategy<Value = Vec3> {
         (-r..r, -r..r, -r..r).prop_map(|(x, y, z)| Vec3::new(x, y, z))
     }
@@ -1873,14 +1890,7 @@ mod tests {
                 voxel_m,
                 ..MapConfig::default()
             };
-            let toward = |az: f32, el: f32| Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
-            let room: Vec<Vec3> = (0..21 * 900)
-                .map(|i| {
-                    let el = (-20.0 + 2.0 * (i % 21) as f32).to_radians();
-                    let az = (i / 21) as f32 * 0.4f32.to_radians();
-                    origin + toward(az, el) * known_m
-                })
-                .collect();
+            let room = known_room(origin, known_m);
             let scan: Vec<Vec3> = rays
                 .iter()
                 .cycle()
@@ -1934,15 +1944,7 @@ mod tests {
             two_threads in any::<bool>(),
         ) {
             let cfg = MapConfig { occupied_margin_voxels: margin, max_ray_m: 6.0, ..MapConfig::default() };
-            let toward = |az: f32, el: f32| Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
-            // 21 channels 2 degrees apart (to 20 degrees) x 900 azimuths.
-            let known: Vec<Vec3> = (0..21 * 900)
-                .map(|i| {
-                    let el = (-20.0 + 2.0 * (i % 21) as f32).to_radians();
-                    let az = (i / 21) as f32 * 0.4f32.to_radians();
-                    origin + toward(az, el) * sphere_m
-                })
-                .collect();
+            let known = known_room(origin, sphere_m);
             let climb = if steep { 2.3 } else { 1.0 };
             // Enough rays for the jump (voxel::JUMP_MIN_POINTS), each repeated.
             let scan: Vec<Vec3> = rays
