@@ -809,40 +809,32 @@ fn by_ray_r2(p: Vec3) -> (f32, bool) {
 /// any was degenerate.
 #[inline(always)]
 fn run_minimum<const G: usize>(rays: &[Vec3], acc: &mut [f32]) -> bool {
-    match G {
-        0 => {
-            let g = acc.len();
-            acc.fill(f32::INFINITY);
-            let mut degenerate = false;
-            for group in rays.chunks_exact(g) {
-                for (a, p) in acc.iter_mut().zip(group) {
-                    let (d, odd) = by_ray_r2(*p);
-                    degenerate |= odd;
-                    keep_nearer(a, d);
-                }
-            }
-            degenerate
-        }
-        _ => run_minimum_of::<G>(rays, acc),
+    if G == 0 {
+        acc.fill(f32::INFINITY);
+        return fold_groups(rays, acc);
     }
+    // For groups of `G` rays (the VLP-16's 16 and 32) the running minimum is a local array
+    // the loop holds in registers (as a select on a slice, it became a masked store with
+    // AVX2, microcoded on AMD: 3x slower), with no array of the squared ranges in between
+    // (storing and reloading one was a fifth of the time).
+    let mut nearest = [f32::INFINITY; G];
+    let degenerate = fold_groups(rays, &mut nearest);
+    acc.copy_from_slice(&nearest);
+    degenerate
 }
 
-/// [`run_minimum`] for groups of `G` rays (the VLP-16's 16 and 32), the running minimum held
-/// in registers (as a select on a slice, it became a masked store with AVX2, microcoded on
-/// AMD: 3x slower), with no array of the squared ranges in between (storing and reloading
-/// one was a fifth of the time).
+/// Folds the groups of `rays` (each `nearest.len()` points) into the running minimum
+/// `nearest`; whether any point was degenerate.
 #[inline(always)]
-fn run_minimum_of<const G: usize>(rays: &[Vec3], acc: &mut [f32]) -> bool {
-    let mut nearest = [f32::INFINITY; G];
+fn fold_groups(rays: &[Vec3], nearest: &mut [f32]) -> bool {
     let mut degenerate = false;
-    for group in rays.chunks_exact(G) {
+    for group in rays.chunks_exact(nearest.len()) {
         for (m, p) in nearest.iter_mut().zip(group) {
             let (d, odd) = by_ray_r2(*p);
             degenerate |= odd;
             keep_nearer(m, d);
         }
     }
-    acc.copy_from_slice(&nearest);
     degenerate
 }
 
