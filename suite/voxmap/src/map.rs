@@ -311,10 +311,15 @@ fn free_if_unknown(cell: &mut u8, free: &mut u64) {
 /// The box the exact integration walks rays in lockstep in ([`Lanes`]): a dense index
 /// around the sensor, 512 x 512 x 16384 voxels (x in bits 0-8 of a `u32`, y in 9-17, z in
 /// 18-31), its corner on a block corner, so the index's bits name a voxel's block
-/// ([`LANE_BLOCK_BITS`]) and its place in the block.
+/// ([`LANE_BLOCK_BITS`]) and its place in the block ([`lane_block`], [`lane_local`]).
 const LANE_BOX: IVec3 = IVec3::new(512, 512, 16384);
+/// Where y and z start in a lane index.
+const LANE_Y_SHIFT: u32 = 9;
+const LANE_Z_SHIFT: u32 = 18;
 /// The bits of a lane index that name its block: x 4-8, y 13-17, z 22-31.
-const LANE_BLOCK_BITS: u32 = 0xffc3_e1f0;
+const LANE_BLOCK_BITS: u32 = 0x1f << BLOCK_SHIFT
+    | 0x1f << (LANE_Y_SHIFT + BLOCK_SHIFT as u32)
+    | u32::MAX << (LANE_Z_SHIFT + BLOCK_SHIFT as u32);
 /// Rows of lane indices a lane walk writes at a time.
 const LANE_ROWS: usize = 32;
 
@@ -332,7 +337,27 @@ fn lane_box(sensor: IVec3) -> Option<IVec3> {
 /// The lane index of offset `d` from the lane box's corner (inside the box).
 #[inline]
 fn lane_index(d: IVec3) -> u32 {
-    d.x as u32 | (d.y as u32) << 9 | (d.z as u32) << 18
+    d.x as u32 | (d.y as u32) << LANE_Y_SHIFT | (d.z as u32) << LANE_Z_SHIFT
+}
+
+/// The block of lane index `idx`, as an offset from the corner's block.
+#[inline(always)]
+fn lane_block(idx: u32) -> IVec3 {
+    let b = idx >> BLOCK_SHIFT;
+    IVec3::new(
+        (b & 0x1f) as i32,
+        (b >> LANE_Y_SHIFT & 0x1f) as i32,
+        (b >> LANE_Z_SHIFT) as i32,
+    )
+}
+
+/// The place in its block ([`local_index`]) of the voxel of lane index `idx`.
+#[inline(always)]
+fn lane_local(idx: u32) -> usize {
+    let mask = BLOCK_MASK as u32;
+    (idx & mask
+        | (idx >> LANE_Y_SHIFT & mask) << BLOCK_SHIFT
+        | (idx >> LANE_Z_SHIFT & mask) << (2 * BLOCK_SHIFT)) as usize
 }
 
 /// Is voxel `v` inside the lane box with corner `corner`?
@@ -346,8 +371,8 @@ fn in_lane_box(v: IVec3, corner: IVec3) -> bool {
 fn lane_strides(signs: IVec3) -> [i64; 3] {
     [
         i64::from(signs.x),
-        i64::from(signs.y) << 9,
-        i64::from(signs.z) << 18,
+        i64::from(signs.y) << LANE_Y_SHIFT,
+        i64::from(signs.z) << LANE_Z_SHIFT,
     ]
 }
 
@@ -763,20 +788,12 @@ impl VoxelMap {
                     let mut r = 0;
                     while r < lane_rows.len() {
                         let id = lane_rows[r][l] & LANE_BLOCK_BITS;
-                        let key = corner_key
-                            + IVec3::new(
-                                (id >> 4 & 31) as i32,
-                                (id >> 13 & 31) as i32,
-                                (id >> 22) as i32,
-                            );
-                        let at = cache.index(self, key);
+                        let at = cache.index(self, corner_key + lane_block(id));
                         let block: &mut Block = &mut self.arena[at as usize];
                         while let Some(row) = lane_rows.get(r)
                             && row[l] & LANE_BLOCK_BITS == id
                         {
-                            let x = row[l];
-                            let local = (x & 15) | (x >> 5 & 0xf0) | (x >> 10 & 0xf00);
-                            let cell = &mut block[local as usize];
+                            let cell = &mut block[lane_local(row[l])];
                             // A branch here, not the walk alone's branch-free update: no walk
                             // branches beside it, and a place seen (most voxels known) skips
                             // the store (scan already mapped 5.9 against 6.6 ms).
@@ -1862,6 +1879,23 @@ mod tests {
             for (v, state) in states(&quick) {
                 prop_assert!(state == VoxelState::Occupied || walked.contains(&v), "{:?} freed off every walk", v);
             }
+        }
+
+        /// A lane index names its voxel's block and place in the block as the map splits
+        /// the voxel, anywhere in the box around any block-aligned corner.
+        #[test]
+        fn lane_indices_name_blocks_and_places(
+            corner in (-1000..1000i32, -1000..1000i32, -1000..1000i32),
+            d in (0..512i32, 0..512i32, 0..16384i32),
+        ) {
+            let corner = IVec3::new(corner.0, corner.1, corner.2) * BLOCK_VOXELS;
+            let d = IVec3::new(d.0, d.1, d.2);
+            let idx = lane_index(d);
+            prop_assert!(in_lane_box(corner + d, corner));
+            prop_assert_eq!(
+                split(corner + d),
+                ((corner >> BLOCK_SHIFT) + lane_block(idx & LANE_BLOCK_BITS), lane_local(idx))
+            );
         }
 
         /// The rays walked in lockstep (their hits marked after the fan) make the map the
