@@ -540,6 +540,12 @@ pub fn stage_line(r: &EpisodeResult) -> String {
             w.coverage_background_s
         ));
     }
+    if w.mapping_background_s > 0.0 {
+        line.push_str(&format!(
+            "; mapping on its own thread beside them {:.2} s",
+            w.mapping_background_s
+        ));
+    }
     line
 }
 

@@ -62,6 +62,11 @@ pub struct EpisodeConfig {
     pub path_timeout_slack_s: f64,
     /// Spread ray casting and coverage over rayon threads (results are identical).
     pub parallel_sensing: bool,
+    /// Run the planners' `observe` (their map updates) on a thread of its own, beside the
+    /// flight, the sweep's coverage and the next cast, and wait for it only before the
+    /// planners are read (a plan) or given the next scan (true). The same trajectory either
+    /// way; the planners' mapping times then share the machine with the episode's other work.
+    pub observe_in_background: bool,
     /// Replan once this far along the current path [m], whatever its length: the expert's
     /// trigger during data collection ("about every 2 m", as the paper). `None` (the
     /// default) flies every path to its end.
@@ -92,6 +97,7 @@ impl Default for EpisodeConfig {
             path_timeout_factor: 3.0,
             path_timeout_slack_s: 5.0,
             parallel_sensing: true,
+            observe_in_background: true,
             replan_after_m: None,
             direction_arc_m: 2.0,
             near_range_m: 50.0,

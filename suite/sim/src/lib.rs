@@ -6,6 +6,7 @@
 //! `Quadrotor` → collision check, at fixed steps owned by [`run_episode`].
 
 pub mod episode;
+mod observer;
 pub mod record;
 pub mod result;
 pub mod runner;

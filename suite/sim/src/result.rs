@@ -131,7 +131,9 @@ pub struct ShadowRecord {
 /// sweep's ground-truth coverage runs on the pool beside the flight until the next sweep:
 /// `coverage_s` is then the episode's wait for it, and `coverage_background_s` the pool's own
 /// time on it (overlapped with the stages, so not part of the sum). The stages it overlaps
-/// (tracking, physics) share the machine with it.
+/// (tracking, physics) share the machine with it. Likewise with `observe_in_background` (the
+/// default) the planners' `observe` runs on a thread of its own from one sweep to the next:
+/// `mapping_s` is the episode's wait for it, and `mapping_background_s` that thread's time.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct StageWall {
@@ -143,7 +145,8 @@ pub struct StageWall {
     /// Ground-truth coverage on the episode's thread: integrating a sweep in line, or waiting
     /// for one integrating in the background [s].
     pub coverage_s: f64,
-    /// The planners' `observe` (map updates), the shadow's included [s].
+    /// The planners' `observe` (map updates), the shadow's included, on the episode's thread:
+    /// in line, or waiting for it in the background (`observe_in_background`) [s].
     pub mapping_s: f64,
     /// The planners' `plan()` calls, the shadow's included [s].
     pub planning_s: f64,
@@ -160,6 +163,9 @@ pub struct StageWall {
     /// above (0 when coverage runs in line; from each task's start to its end, so it includes
     /// any other pool work the task's threads took on meanwhile) [s].
     pub coverage_background_s: f64,
+    /// The observing thread's time in the planners' `observe` beside the stages above
+    /// (`observe_in_background`; 0 in line) [s].
+    pub mapping_background_s: f64,
 }
 
 impl StageWall {

@@ -13,6 +13,7 @@ use planning::{Observation, Plan, PlanError, Planner, Pose, Scan};
 use vehicle::{Command, PathTracker, Quadrotor, VehicleState};
 use world::{Coverage, Lidar, World};
 
+use crate::observer::{Observer, PlannerSlot, Planners};
 use crate::sensors::{Sensors, Truth};
 
 use crate::episode::{
@@ -57,9 +58,25 @@ pub fn run_episode_with<'a>(
     planner: &'a mut dyn Planner,
     recorder: &'a mut dyn Recorder,
     extras: Extras<'a>,
+    on_progress: impl FnMut(&Progress),
+) -> Result<EpisodeResult, EpisodeError> {
+    if !config.observe_in_background {
+        let episode = Episode::start_with(setup, config, planner, recorder, extras)?;
+        return drive(episode, on_progress);
+    }
+    std::thread::scope(|scope| {
+        let observer = Observer::spawn(scope);
+        let episode =
+            Episode::start_inner(setup, config, planner, recorder, extras, Some(observer))?;
+        drive(episode, on_progress)
+    })
+}
+
+/// The stages in the loop's order until one ends the episode, then the score.
+fn drive(
+    mut episode: Episode<'_>,
     mut on_progress: impl FnMut(&Progress),
 ) -> Result<EpisodeResult, EpisodeError> {
-    let mut episode = Episode::start_with(setup, config, planner, recorder, extras)?;
     let end = loop {
         if episode.needs_plan()
             && let Some(end) = episode.plan()?
@@ -87,7 +104,8 @@ pub fn run_episode_with<'a>(
 pub struct Episode<'a> {
     world: &'a World,
     config: &'a EpisodeConfig,
-    planner: &'a mut dyn Planner,
+    /// The planner and the shadow (taken out of the extras), and where they observe.
+    planners: PlannerSlot<'a>,
     recorder: &'a mut dyn Recorder,
     extras: Extras<'a>,
     shadow_compute: Vec<f64>,
@@ -138,13 +156,26 @@ impl<'a> Episode<'a> {
     }
 
     /// [`Episode::start`] with a shadow planner and/or an iteration sink (the shadow is reset
-    /// and sees the first sweep too).
+    /// and sees the first sweep too). The planners observe in line, whatever
+    /// `observe_in_background` says ([`run_episode_with`] gives them a thread of their own).
     pub fn start_with(
         setup: EpisodeSetup<'a>,
         config: &'a EpisodeConfig,
         planner: &'a mut dyn Planner,
         recorder: &'a mut dyn Recorder,
         extras: Extras<'a>,
+    ) -> Result<Self, EpisodeError> {
+        Self::start_inner(setup, config, planner, recorder, extras, None)
+    }
+
+    /// [`Episode::start_with`], the planners observing on `observer`'s thread if given.
+    fn start_inner(
+        setup: EpisodeSetup<'a>,
+        config: &'a EpisodeConfig,
+        planner: &'a mut dyn Planner,
+        recorder: &'a mut dyn Recorder,
+        mut extras: Extras<'a>,
+        observer: Option<Observer<'a>>,
     ) -> Result<Self, EpisodeError> {
         validate(config)?;
         let wall_start = Instant::now();
@@ -163,9 +194,13 @@ impl<'a> Episode<'a> {
             seed: setup.seed,
             keep: config.scans_in_observation.max(1),
             parallel: config.parallel_sensing,
-            mapping_s: Vec::new(),
-            shadow_mapping_s: Vec::new(),
         };
+        planner.reset();
+        let mut shadow = extras.shadow.take();
+        if let Some(shadow) = shadow.as_mut() {
+            shadow.planner.reset();
+        }
+        let planners = PlannerSlot::new(Planners { planner, shadow }, observer);
         let tracker = PathTracker::new(config.mpc.clone(), config.vehicle.clone())?;
         let quad = Quadrotor::new(
             VehicleState {
@@ -178,7 +213,7 @@ impl<'a> Episode<'a> {
         let mut episode = Episode {
             world,
             config,
-            planner,
+            planners,
             recorder,
             extras,
             shadow_compute: Vec::new(),
@@ -211,10 +246,6 @@ impl<'a> Episode<'a> {
             path_flown_m: 0.0,
             command: None,
         };
-        episode.planner.reset();
-        if let Some(shadow) = episode.extras.shadow.as_mut() {
-            shadow.planner.reset();
-        }
         let t = Instant::now();
         episode.recorder.world(world.surface())?;
         episode.wall.logging_s += t.elapsed().as_secs_f64();
@@ -230,9 +261,11 @@ impl<'a> Episode<'a> {
     /// The planning stage: hover, observe, call `plan()` and time it, charge the time, record
     /// the iteration, then end the episode (done, planner error, budget) or start the path.
     pub fn plan(&mut self) -> Result<Option<End>, EpisodeError> {
-        // Every sweep's coverage is in before the plan: the iteration records it, and the
-        // planner's time is measured alone on the machine.
+        // Every sweep's coverage and every `observe` is in before the plan: the iteration
+        // records the coverage, the planners plan on every scan, and the planner's time is
+        // measured alone on the machine.
         let explored_volume_m3 = self.sensors.truth.coverage().explored_volume_m3();
+        let planners = self.planners.get();
         let velocity_m_s = self.quad.state().velocity_m_s;
         self.quad.hover();
         let pose = self.quad.pose();
@@ -244,7 +277,7 @@ impl<'a> Episode<'a> {
             scans: &scan_refs,
         };
         let t = Instant::now();
-        let outcome = self.planner.plan(&obs);
+        let outcome = planners.planner.plan(&obs);
         let took_s = t.elapsed().as_secs_f64();
         self.compute.push(took_s);
         let charged = match self.config.compute_charge {
@@ -257,7 +290,7 @@ impl<'a> Episode<'a> {
             Err(e) => (Plan::default(), Some(e)),
         };
         // The shadow plans on the same observation; its time is never charged.
-        let shadow = self.extras.shadow.as_mut().map(|s| {
+        let shadow = planners.shadow.as_mut().map(|s| {
             let t = Instant::now();
             let out = s.planner.plan(&obs);
             (out, t.elapsed().as_secs_f64(), s.take_over)
@@ -331,7 +364,7 @@ impl<'a> Episode<'a> {
         let t = Instant::now();
         self.recorder.plan(self.mission_s, &plan)?;
         if self.recorder.wants_debug()
-            && let Some(view) = self.planner.debug_view()
+            && let Some(view) = self.planners.get().planner.debug_view()
         {
             self.recorder.debug_view(self.mission_s, &view)?;
         }
@@ -451,11 +484,7 @@ impl<'a> Episode<'a> {
             self.world,
             self.quad.pose(),
             (self.mission_s, self.flight_s),
-            &mut *self.planner,
-            match self.extras.shadow.as_mut() {
-                Some(s) => Some(&mut *s.planner),
-                None => None,
-            },
+            &mut self.planners,
             &mut *self.recorder,
             &mut self.wall,
         )?)
@@ -525,6 +554,14 @@ impl<'a> Episode<'a> {
 
     /// The scoring stage: closes the recorder and computes the result.
     pub fn finish(mut self, (termination, detail): End) -> Result<EpisodeResult, EpisodeError> {
+        let planners = self.planners.get();
+        let (planner_name, shadow_name) = (
+            planners.planner.name().to_string(),
+            planners
+                .shadow
+                .as_ref()
+                .map(|s| s.planner.name().to_string()),
+        );
         let t = Instant::now();
         self.recorder.finish()?;
         self.wall.logging_s += t.elapsed().as_secs_f64();
@@ -555,7 +592,8 @@ impl<'a> Episode<'a> {
         let sum = |a: &[f64], b: &[f64]| a.iter().chain(b).sum::<f64>();
         let mut wall = StageWall {
             planning_s: sum(&self.compute, &self.shadow_compute),
-            mapping_s: sum(&self.sensors.mapping_s, &self.sensors.shadow_mapping_s),
+            mapping_s: self.planners.episode_thread_s,
+            mapping_background_s: self.planners.background_s(),
             coverage_s: self.sensors.truth.episode_thread_s,
             coverage_background_s: self.sensors.truth.background_s,
             ..self.wall
@@ -566,16 +604,16 @@ impl<'a> Episode<'a> {
         scenario.interior_volume_m3 = interior_m3;
         scenario.mission_budget_s = self.budget_s;
         let mission_s = self.mission_s;
-        let shadow = self.extras.shadow.as_ref().map(|s| ShadowSummary {
-            planner: s.planner.name().to_string(),
+        let shadow = shadow_name.map(|planner| ShadowSummary {
+            planner,
             compute_time_s: TimeStats::of(&self.shadow_compute),
-            mapping_time_s: TimeStats::of(&self.sensors.shadow_mapping_s),
+            mapping_time_s: TimeStats::of(&self.planners.shadow_mapping_s),
             take_overs: self.take_overs,
         });
         Ok(EpisodeResult {
             schema_version: crate::result::SCHEMA_VERSION,
             scenario,
-            planner: self.planner.name().to_string(),
+            planner: planner_name,
             planner_config: self.planner_config,
             model_hash: self.model_hash,
             seed: self.seed,
@@ -590,7 +628,7 @@ impl<'a> Episode<'a> {
             exploration_rate_near_m3_s: Some(rate_near),
             paths_planned: self.paths_planned,
             compute_time_s: TimeStats::of(&self.compute),
-            mapping_time_s: TimeStats::of(&self.sensors.mapping_s),
+            mapping_time_s: TimeStats::of(&self.planners.mapping_s),
             collisions: usize::from(termination == Termination::Collision),
             termination,
             termination_detail: detail,

@@ -7,9 +7,10 @@ use std::sync::Arc;
 use std::sync::mpsc;
 use std::time::Instant;
 
-use planning::{Planner, Pose, Scan};
+use planning::{Pose, Scan};
 use world::{Coverage, Lidar, Ranges, World};
 
+use crate::observer::PlannerSlot;
 use crate::record::{RecordError, Recorder};
 use crate::result::{StageWall, VolumeSample};
 
@@ -22,23 +23,20 @@ pub(crate) struct Sensors {
     pub(crate) seed: u64,
     pub(crate) keep: usize,
     pub(crate) parallel: bool,
-    pub(crate) mapping_s: Vec<f64>,
-    pub(crate) shadow_mapping_s: Vec<f64>,
 }
 
 impl Sensors {
     /// One sweep from `pose` at (mission, flight) time: the planner's (and the shadow's)
     /// `observe`, the recorder, and coverage ([`Truth::integrate`]: with two threads it is
     /// still running when this returns). Adds its sensing and logging times to `wall` (the
-    /// mapping times are in `mapping_s`, coverage's in [`Truth`]).
+    /// mapping times are in `planners`, coverage's in [`Truth`]).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn sweep(
         &mut self,
         world: &World,
         pose: Pose,
         (mission_s, flight_s): (f64, f64),
-        planner: &mut dyn Planner,
-        shadow: Option<&mut dyn Planner>,
+        planners: &mut PlannerSlot<'_>,
         recorder: &mut dyn Recorder,
         wall: &mut StageWall,
     ) -> Result<(), RecordError> {
@@ -48,17 +46,13 @@ impl Sensors {
         let ranges = self.lidar.sweep(world, &pose, noise_seed, self.parallel);
         let scan = Arc::new(self.lidar.scan(&ranges, pose, mission_s));
         wall.sensing_s += t.elapsed().as_secs_f64();
-        // The planners' maps read the sweep alone on the machine (their `observe` time is
-        // theirs), and the previous sweep's coverage is in before this one's starts.
-        self.truth.settle();
-        let t = Instant::now();
-        planner.observe(&scan);
-        self.mapping_s.push(t.elapsed().as_secs_f64());
-        if let Some(shadow) = shadow {
-            let t = Instant::now();
-            shadow.observe(&scan);
-            self.shadow_mapping_s.push(t.elapsed().as_secs_f64());
+        // In line, the planners' maps read the sweep alone on the machine (their `observe`
+        // time is theirs): the previous sweep's coverage is in before this one's starts. In
+        // the background, `observe` runs beside this sweep's coverage and the next cast.
+        if !planners.in_background() {
+            self.truth.settle();
         }
+        planners.observe(Arc::clone(&scan));
         self.truth.integrate(
             Arc::clone(&self.lidar),
             ranges,

@@ -279,6 +279,92 @@ fn equal_inputs_give_equal_trajectories_with_or_without_parallel_sensing() {
     assert_ne!(a.trajectory_hash, d.trajectory_hash);
 }
 
+/// A planner whose `observe` takes a while (and panics on scan `panic_at`, if set) and whose
+/// every plan checks that it has observed every scan, in order, the observation's newest last:
+/// what the episode owes a planner whose `observe` runs in the background.
+struct Watchful {
+    observed_s: Vec<f64>,
+    plans: usize,
+    panic_at: Option<usize>,
+}
+
+impl Planner for Watchful {
+    fn observe(&mut self, scan: &planning::Scan) {
+        std::thread::sleep(std::time::Duration::from_millis(3));
+        assert!(
+            Some(self.observed_s.len()) != self.panic_at,
+            "observe failed on purpose"
+        );
+        assert!(self.observed_s.last().is_none_or(|&t| t < scan.stamp_s));
+        self.observed_s.push(scan.stamp_s);
+    }
+
+    fn plan(&mut self, obs: &Observation<'_>) -> Result<Plan, PlanError> {
+        let newest_s = obs.scans.first().map(|s| s.stamp_s);
+        assert_eq!(
+            self.observed_s.last().copied(),
+            newest_s,
+            "planned on a map behind"
+        );
+        self.plans += 1;
+        two_legs_then_done(self.plans - 1, obs)
+    }
+
+    fn name(&self) -> &str {
+        "watchful"
+    }
+}
+
+fn run_watchful(config: &EpisodeConfig, panic_at: Option<usize>) -> (EpisodeResult, Vec<f64>) {
+    let (scenario, world) = straight();
+    let mut planner = Watchful {
+        observed_s: Vec::new(),
+        plans: 0,
+        panic_at,
+    };
+    let r = sim::run_episode(
+        EpisodeSetup::new(&world, &scenario, 1),
+        config,
+        &mut planner,
+        &mut NullRecorder,
+        |_| {},
+    )
+    .unwrap();
+    (r, planner.observed_s)
+}
+
+#[test]
+fn observing_in_the_background_flies_the_trajectory_of_observing_in_line() {
+    let inline = EpisodeConfig {
+        observe_in_background: false,
+        ..deterministic()
+    };
+    let (a, seen_a) = run_watchful(&inline, None);
+    let (b, seen_b) = run_watchful(&deterministic(), None);
+    assert_eq!(a.termination, Termination::Done);
+    assert_eq!(a.trajectory_hash, b.trajectory_hash);
+    assert_eq!(a.volume_series, b.volume_series);
+    // Every sweep observed once, in order, in both modes (the last one too, before the score).
+    assert_eq!(seen_a, seen_b);
+    assert_eq!(seen_a.len(), a.volume_series.len() - 1);
+    assert_eq!(a.mapping_time_s.count, seen_a.len());
+    assert_eq!(b.mapping_time_s.count, seen_b.len());
+    // In line, observe is the episode thread's; in the background, the observing thread's.
+    let (wa, wb) = (a.wall_by_stage_s, b.wall_by_stage_s);
+    assert_eq!(wa.mapping_background_s, 0.0);
+    assert!(wa.mapping_s >= seen_a.len() as f64 * 0.003, "{wa:?}");
+    assert!(
+        wb.mapping_background_s >= seen_b.len() as f64 * 0.003,
+        "{wb:?}"
+    );
+}
+
+#[test]
+#[should_panic(expected = "observe failed on purpose")]
+fn a_panic_in_a_background_observe_reaches_the_episode_s_caller() {
+    run_watchful(&deterministic(), Some(5));
+}
+
 /// A planner that takes `observe_s` per `observe` and `plan_s` per `plan` (then the script).
 struct Slow<F> {
     inner: Scripted<F>,
@@ -304,9 +390,10 @@ impl<F: FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError> + Send> Planne
 #[test]
 fn the_wall_time_by_stage_adds_up_and_names_where_it_went() {
     let (scenario, world) = straight();
-    for parallel_sensing in [false, true] {
+    for (parallel_sensing, observe_in_background) in [(false, false), (true, false), (true, true)] {
         let config = EpisodeConfig {
             parallel_sensing,
+            observe_in_background,
             ..deterministic()
         };
         let (observe_s, plan_s) = (0.001, 0.004);
@@ -341,7 +428,12 @@ fn the_wall_time_by_stage_adds_up_and_names_where_it_went() {
         // Each stage is timed where it runs: the planner's sleeps land in their stages.
         let sweeps = r.mapping_time_s.count as f64;
         assert!(sweeps >= 10.0, "{sweeps}");
-        assert!(w.mapping_s >= sweeps * observe_s, "{w:?}");
+        let observing_s = if observe_in_background {
+            w.mapping_background_s
+        } else {
+            w.mapping_s
+        };
+        assert!(observing_s >= sweeps * observe_s, "{w:?}");
         assert!(w.planning_s >= r.iterations.len() as f64 * plan_s, "{w:?}");
         assert!(w.mapping_s < 0.9 * r.wall_time_s && w.planning_s < 0.9 * r.wall_time_s);
         assert!(
