@@ -28,6 +28,8 @@ pub struct Fan {
     start_ok: bool,
     first: [i32; 3],
     ends_m: [Vec3; FAN_WIDTH],
+    /// The stretch [m] every walk has jumped ([`Fan::jump`]; 0 after [`Fan::set`]).
+    jumped_m: f32,
     setup: Setup,
 }
 
@@ -35,6 +37,8 @@ pub struct Fan {
 #[derive(Debug, Clone)]
 struct Setup {
     ok: [bool; FAN_WIDTH],
+    /// The voxel each walk is in (the start's until [`Fan::jump`]).
+    v: [[i32; FAN_WIDTH]; 3],
     end: [[i32; FAN_WIDTH]; 3],
     step: [[i32; FAN_WIDTH]; 3],
     t_max: [[f32; FAN_WIDTH]; 3],
@@ -53,8 +57,10 @@ impl Default for Fan {
             start_ok: false,
             first: [0; 3],
             ends_m: [Vec3::ZERO; FAN_WIDTH],
+            jumped_m: 0.0,
             setup: Setup {
                 ok: [false; FAN_WIDTH],
+                v: [[0; FAN_WIDTH]; 3],
                 end: [[0; FAN_WIDTH]; 3],
                 step: [[0; FAN_WIDTH]; 3],
                 t_max: [[0.0; FAN_WIDTH]; 3],
@@ -89,6 +95,7 @@ impl Fan {
         let pa = start_m / voxel_m;
         self.start_ok = pa.is_finite() && pa.abs().max_element() <= LANE_MAX_VOXELS;
         self.first = floor_to_voxel(pa).to_array();
+        self.jumped_m = 0.0;
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, the only feature `lanes_avx2` is compiled for.
@@ -108,8 +115,35 @@ impl Fan {
         self.len == 0
     }
 
-    /// The walk to end `i`: `Dda::new(start_m, ends_m[i], voxel_m)` (panics for `i >=
-    /// len()`).
+    /// Moves every walk past the face crossings of its first `skip_m` [m]: walk `i` becomes
+    /// `Dda::new(start_m, ends_m[i], voxel_m)` after `advance_m(skip_m, length_m(i))`, field
+    /// for field (a walk of no length, or a `skip_m` that is not above 0, stays as it is).
+    /// The lanes step every axis of every walk still below its parameter at once, with the
+    /// same IEEE operations as [`Dda::advance_to`], so the same bits. Once per
+    /// [`Fan::set`]: a second jump panics.
+    // `unsafe` here: calling a function compiled for a CPU feature, after checking that the
+    // CPU has it (as `set` does).
+    #[allow(unsafe_code)]
+    pub fn jump(&mut self, skip_m: f32) {
+        assert!(self.jumped_m == 0.0, "a fan jumps once per set");
+        if !(skip_m > 0.0) {
+            return;
+        }
+        self.jumped_m = skip_m;
+        if !self.start_ok {
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the only feature `jump_avx2` is compiled for.
+            unsafe { self.jump_avx2(skip_m) };
+            return;
+        }
+        self.jump_kernel(skip_m);
+    }
+
+    /// The walk to end `i`: `Dda::new(start_m, ends_m[i], voxel_m)`, jumped as
+    /// [`Fan::jump`] says (panics for `i >= len()`).
     #[inline]
     pub fn walk(&self, i: usize) -> Dda {
         // Read field by field (the map walks every ray through here: building it from the
@@ -117,11 +151,13 @@ impl Fan {
         assert!(i < self.len, "end {i} of a fan of {}", self.len);
         let l = &self.setup;
         if !(self.start_ok && l.ok[i]) {
-            return Dda::new(self.start_m, self.ends_m[i], self.voxel_m);
+            let mut walk = Dda::new(self.start_m, self.ends_m[i], self.voxel_m);
+            walk.advance_m(self.jumped_m, l.length_m[i]);
+            return walk;
         }
         let remaining = [l.remaining[0][i], l.remaining[1][i], l.remaining[2][i]];
         Dda {
-            v: self.first,
+            v: [l.v[0][i], l.v[1][i], l.v[2][i]],
             step: [l.step[0][i], l.step[1][i], l.step[2][i]],
             t_max: [l.t_max[0][i], l.t_max[1][i], l.t_max[2][i]],
             t_delta: [l.t_delta[0][i], l.t_delta[1][i], l.t_delta[2][i]],
@@ -149,7 +185,8 @@ impl Fan {
         self.start_ok && self.setup.ok[i]
     }
 
-    /// The voxel every walk of the fan starts in (`walk(i).voxel()` of a walk with voxels).
+    /// The voxel every walk of the fan starts in (`walk(i).voxel()` of a walk with voxels,
+    /// before a [`Fan::jump`]).
     pub fn first_voxel(&self) -> glam::IVec3 {
         glam::IVec3::from_array(self.first)
     }
@@ -198,9 +235,14 @@ impl Fan {
         glam::IVec3::new(l.step[0][i], l.step[1][i], l.step[2][i])
     }
 
-    /// Walk `i`'s crossings, their steps and moves left per axis, as `Dda::new` sets them.
+    /// Walk `i`'s crossings, their steps and moves left per axis, as `Dda::new` sets them
+    /// (from [`Fan::first_voxel`]: a fan not jumped).
     #[inline]
     pub(crate) fn lane_state(&self, i: usize) -> ([f32; 3], [f32; 3], [u32; 3]) {
+        debug_assert!(
+            self.jumped_m == 0.0,
+            "the lanes load a fan's walks from its start"
+        );
         let l = &self.setup;
         (
             [l.t_max[0][i], l.t_max[1][i], l.t_max[2][i]],
@@ -238,6 +280,7 @@ impl Fan {
                 *s += d * d;
             }
             let (pa_k, first) = (pa[k], self.first[k]);
+            l.v[k] = [first; FAN_WIDTH];
             let first_f = first as f32;
             // |face - pa| for the face a walk up or down this axis crosses first.
             let (to_up, to_down) = (((first_f + 1.0) - pa_k).abs(), (first_f - pa_k).abs());
@@ -268,6 +311,60 @@ impl Fan {
         }
         for (len, &s) in l.length_m.iter_mut().zip(&d2) {
             *len = s.sqrt();
+        }
+    }
+
+    /// [`Self::jump_kernel`] compiled for AVX2 (the same IEEE operations, so the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn jump_avx2(&mut self, skip_m: f32) {
+        self.jump_kernel(skip_m);
+    }
+
+    /// [`Dda::advance_to`] of every walk in the lanes to `skip_m / length_m`, axis by axis:
+    /// each pass steps the lanes still below their parameter (selects, so it vectorises),
+    /// until none is. A lane steps as `Dda::step_axis` does, so it ends with the same bits.
+    #[inline(always)]
+    fn jump_kernel(&mut self, skip_m: f32) {
+        let l = &mut self.setup;
+        // The parameter per lane; NaN (never above a crossing) for the lanes that stay.
+        let t: [f32; FAN_WIDTH] = std::array::from_fn(|i| {
+            let length_m = l.length_m[i];
+            if i < self.len && l.ok[i] && length_m > 0.0 {
+                skip_m / length_m
+            } else {
+                f32::NAN
+            }
+        });
+        for k in 0..3 {
+            let (step, t_delta) = (&l.step[k], &l.t_delta[k]);
+            let (remaining, v) = (&mut l.remaining[k], &mut l.v[k]);
+            // The crossings pass from one array to the other and back: a lane that stays is
+            // copied, not kept in place, which LLVM compiles to a masked store (slow on AMD's
+            // cores: the jump took 4% of an episode's CPU so).
+            let mut crossings = [l.t_max[k], [0.0; FAN_WIDTH]];
+            let mut from = 0;
+            loop {
+                let [a, b] = &mut crossings;
+                let (t_max, to) = if from == 0 { (&*a, b) } else { (&*b, a) };
+                let mut stepped = false;
+                for i in 0..FAN_WIDTH {
+                    let go = t_max[i] < t[i];
+                    let left = remaining[i].wrapping_sub(u32::from(go));
+                    let next = t_max[i] + t_delta[i];
+                    let next = if next < f32::MAX { next } else { f32::MAX };
+                    let next = if left == 0 { f32::INFINITY } else { next };
+                    to[i] = if go { next } else { t_max[i] };
+                    remaining[i] = left;
+                    v[i] = v[i].wrapping_add(if go { step[i] } else { 0 });
+                    stepped |= go;
+                }
+                from ^= 1;
+                if !stepped {
+                    break;
+                }
+            }
+            l.t_max[k] = crossings[from];
         }
     }
 }
@@ -374,6 +471,61 @@ mod tests {
                 prop_assert_eq!(ours, theirs);
             }
         }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        /// The law of the jump: each walk of a jumped fan is `Dda::new`'s walk after
+        /// `advance_m(skip_m, length)`, field for field and bit for bit, from the lanes the
+        /// CPU runs and from the plain ones alike, and it goes on as that walk does.
+        #[test]
+        fn each_walk_of_a_jumped_fan_is_the_walk_advanced_alone(
+            a in start(),
+            ends in proptest::collection::vec(end(), 0..=FAN_WIDTH),
+            before in proptest::collection::vec(end(), 0..=FAN_WIDTH),
+            h in prop_oneof![
+                4 => prop_oneof![Just(0.2f32), Just(0.1f32), 0.05..1.0f32],
+                1 => prop_oneof![Just(1.0f32), Just(1e-3f32), Just(50.0f32)],
+            ],
+            skip_m in prop_oneof![
+                6 => 0.0..4.0f32,
+                1 => 4.0..200.0f32,
+                1 => prop_oneof![Just(0.0f32), Just(-1.0f32), Just(f32::NAN), Just(1e-30f32)],
+            ],
+        ) {
+            let mut fan = Fan::new();
+            fan.set(a + Vec3::ONE, &before, h * 0.5);
+            fan.jump(1.0);
+            fan.set(a, &ends, h);
+            let mut plain = fan.clone();
+            fan.jump(skip_m);
+            if skip_m > 0.0 && plain.start_ok {
+                plain.jumped_m = skip_m;
+                plain.jump_kernel(skip_m);
+            } else {
+                plain.jumped_m = fan.jumped_m;
+            }
+            for (i, &e) in ends.iter().enumerate() {
+                let mut alone = Dda::new(a, e, h);
+                alone.advance_m(skip_m, a.distance(e));
+                let reference = state(&alone);
+                prop_assert_eq!(&state(&fan.walk(i)), &reference, "end {}: {:?}", i, e);
+                prop_assert_eq!(&state(&plain.walk(i)), &reference, "plain lanes, end {}: {:?}", i, e);
+                prop_assert_eq!(fan.moves(i) + 1, alone.len_left().max(1));
+                let ours: Vec<_> = fan.walk(i).take(64).collect();
+                let theirs: Vec<_> = alone.take(64).collect();
+                prop_assert_eq!(ours, theirs);
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "a fan jumps once per set")]
+    fn a_fan_refuses_a_second_jump() {
+        let mut fan = Fan::new();
+        fan.set(Vec3::ZERO, &[Vec3::ONE; 4], 0.2);
+        fan.jump(0.5);
+        fan.jump(0.5);
     }
 
     #[test]

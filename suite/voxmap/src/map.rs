@@ -709,12 +709,13 @@ impl VoxelMap {
                 }
             }
             fan.set(origin, &ends, self.cfg.voxel_m);
-            // Each ray jumps its first skip_m alone; those with more than LANE_MIN_VOXELS
-            // voxels left inside the lane box then walk in lockstep, the rest alone.
+            // Every ray jumps its first skip_m (the fan's lanes together); those with more
+            // than LANE_MIN_VOXELS voxels left inside the lane box then walk in lockstep, the
+            // rest alone.
+            fan.jump(skip_m);
             work.queue.clear();
             for (i, &hit) in hits.iter().enumerate() {
-                let mut walk = fan.walk(i);
-                walk.advance_m(skip_m, fan.length_m(i));
+                let walk = fan.walk(i);
                 if let Some(corner) = corner
                     && walk.len_left() > LANE_MIN_VOXELS
                     && in_lane_box(walk.end(), corner)
