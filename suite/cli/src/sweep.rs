@@ -338,7 +338,11 @@ pub(crate) fn finished(
     planner: &str,
 ) -> Option<EpisodeResult> {
     let bytes = std::fs::read(dir.join("episode.json")).ok()?;
-    let r: EpisodeResult = serde_json::from_slice(&bytes).ok()?;
+    let json: serde_json::Value = serde_json::from_slice(&bytes).ok()?;
+    // Results of builds before the planners observed in the background lack the flag (it
+    // reads as the default, true), and their mapping times were measured in line.
+    json.pointer("/config/observe_in_background")?;
+    let r: EpisodeResult = serde_json::from_value(json).ok()?;
     (r.schema_version == sim::result::SCHEMA_VERSION
         && r.termination != sim::Termination::Interrupted
         && r.planner == planner

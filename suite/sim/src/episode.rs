@@ -66,6 +66,8 @@ pub struct EpisodeConfig {
     /// flight, the sweep's coverage and the next cast, and wait for it only before the
     /// planners are read (a plan) or given the next scan (true). The same trajectory either
     /// way; the planners' mapping times then share the machine with the episode's other work.
+    /// Planners whose last `observe` took under 0.1 ms observe in line all the same (the
+    /// hand-over would cost more), as do episodes run on a rayon worker.
     pub observe_in_background: bool,
     /// Replan once this far along the current path [m], whatever its length: the expert's
     /// trigger during data collection ("about every 2 m", as the paper). `None` (the

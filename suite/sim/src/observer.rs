@@ -5,7 +5,9 @@
 //! (plan, debug view, name) or hands it the next scan before its last `observe` returned, so
 //! an episode flies the same trajectory in both modes. In the background the episode thread
 //! only waits where the next step needs the planner; the planners' per-sweep mapping times
-//! are then measured beside the casting, coverage and MPC on the other core.
+//! are then measured beside the casting, coverage and MPC on the other core. A sweep whose
+//! planners' last `observe` took under [`BACKGROUND_MIN_S`] is observed in line (the first
+//! sweep too): for such planners the hand-over would cost more than it saves.
 
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::Arc;
@@ -16,6 +18,11 @@ use std::time::Instant;
 use planning::{Planner, Scan};
 
 use crate::shadow::Shadow;
+
+/// The shortest last `observe` (both planners) [s] for which the next goes to the thread (0.1
+/// ms, some ten hand-overs and wake-ups of a thread; the expert's map takes milliseconds, the
+/// policy's and the gap follower's `observe` well under a microsecond).
+pub(crate) const BACKGROUND_MIN_S: f64 = 1e-4;
 
 /// The flying planner and the shadow, if any: what `observe` updates.
 pub(crate) struct Planners<'a> {
@@ -55,7 +62,8 @@ impl<'a> Observer<'a> {
     {
         let (jobs, todo) = mpsc::channel::<(Planners<'a>, Arc<Scan>)>();
         let (send, done) = mpsc::channel();
-        scope.spawn(move || {
+        let thread = std::thread::Builder::new().name("observe".into());
+        let spawned = thread.spawn_scoped(scope, move || {
             for (mut planners, scan) in todo {
                 let observed = panic::catch_unwind(AssertUnwindSafe(move || {
                     let times = planners.observe(&scan);
@@ -67,6 +75,10 @@ impl<'a> Observer<'a> {
                 }
             }
         });
+        if let Err(e) = spawned {
+            // As `std::thread::spawn` does: a machine that cannot start a thread cannot run.
+            panic!("failed to spawn the observing thread: {e}");
+        }
         Observer { jobs, done }
     }
 }
@@ -81,6 +93,10 @@ pub(crate) struct PlannerSlot<'a> {
     pub(crate) shadow_mapping_s: Vec<f64>,
     /// The episode thread's time in `observe`, or waiting for it in the background [s].
     pub(crate) episode_thread_s: f64,
+    /// The thread's time in `observe` [s].
+    pub(crate) background_s: f64,
+    /// The last `observe` of both planners [s] (0 before the first).
+    last_s: f64,
 }
 
 impl<'a> PlannerSlot<'a> {
@@ -92,6 +108,8 @@ impl<'a> PlannerSlot<'a> {
             mapping_s: Vec::new(),
             shadow_mapping_s: Vec::new(),
             episode_thread_s: 0.0,
+            background_s: 0.0,
+            last_s: 0.0,
         }
     }
 
@@ -109,23 +127,18 @@ impl<'a> PlannerSlot<'a> {
         }
     }
 
-    /// The sum of the `observe` times, the shadow's included [s].
-    pub(crate) fn background_s(&self) -> f64 {
-        if self.in_background() {
-            self.mapping_s.iter().chain(&self.shadow_mapping_s).sum()
-        } else {
-            0.0
-        }
-    }
-
     /// Both planners observe `scan`: in line, or handed to the thread (after the last scan's
-    /// `observe` returned).
+    /// `observe` returned) when there is one and that `observe` took [`BACKGROUND_MIN_S`].
     pub(crate) fn observe(&mut self, scan: Arc<Scan>) {
         self.settle();
         let Some(mut planners) = self.here.take() else {
             unreachable!("settled planners are here")
         };
-        let Some(thread) = &self.thread else {
+        let thread = self
+            .thread
+            .as_ref()
+            .filter(|_| self.last_s >= BACKGROUND_MIN_S);
+        let Some(thread) = thread else {
             let t = Instant::now();
             let times = planners.observe(&scan);
             self.episode_thread_s += t.elapsed().as_secs_f64();
@@ -133,17 +146,17 @@ impl<'a> PlannerSlot<'a> {
             self.here = Some(planners);
             return;
         };
-        if let Err(mpsc::SendError((planners, scan))) = thread.jobs.send((planners, scan)) {
-            // The thread is gone only after a panic it already reported: observe in line.
-            self.thread = None;
-            self.here = Some(planners);
-            self.observe(scan);
+        if thread.jobs.send((planners, scan)).is_err() {
+            // The thread keeps its receiver until this slot drops its sender (a panic in an
+            // observe is caught there and raised here, in `settle`).
+            unreachable!("the observing thread ended before the episode");
         }
     }
 
     fn record(&mut self, (planner_s, shadow_s): (f64, Option<f64>)) {
         self.mapping_s.push(planner_s);
         self.shadow_mapping_s.extend(shadow_s);
+        self.last_s = planner_s + shadow_s.unwrap_or(0.0);
     }
 
     /// Waits for the planners to come back from the thread (a panic there is raised here).
@@ -160,6 +173,7 @@ impl<'a> PlannerSlot<'a> {
         match received {
             Ok(Ok((planners, times))) => {
                 self.record(times);
+                self.background_s += self.last_s;
                 self.here = Some(planners);
             }
             Ok(Err(payload)) => panic::resume_unwind(payload),

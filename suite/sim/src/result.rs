@@ -353,8 +353,11 @@ pub struct EpisodeResult {
     pub paths_planned: usize,
     /// Statistics of `plan()` wall time [s].
     pub compute_time_s: TimeStats,
-    /// Statistics of `observe()` wall time (map building) [s], measured alone: the previous
-    /// sweep's ground-truth coverage is settled before it, this sweep's starts after it.
+    /// Statistics of `observe()` wall time (map building) [s]. In line, measured alone (the
+    /// previous sweep's ground-truth coverage is settled before it, this sweep's starts after
+    /// it); with `observe_in_background` (the default) on the planners' own thread, beside
+    /// this sweep's coverage and the next cast, which share the machine (and the thread pool
+    /// a planner's `observe` may use) with it.
     pub mapping_time_s: TimeStats,
     /// Collisions counted (an episode ends at the first).
     pub collisions: usize,

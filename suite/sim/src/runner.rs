@@ -60,7 +60,10 @@ pub fn run_episode_with<'a>(
     extras: Extras<'a>,
     on_progress: impl FnMut(&Progress),
 ) -> Result<EpisodeResult, EpisodeError> {
-    if !config.observe_in_background {
+    // On a rayon worker the planners observe in line (as coverage integrates there): a
+    // planner's `observe` that joins on the pool could otherwise wait on workers that all
+    // wait on their observers.
+    if !config.observe_in_background || rayon::current_thread_index().is_some() {
         let episode = Episode::start_with(setup, config, planner, recorder, extras)?;
         return drive(episode, on_progress);
     }
@@ -117,7 +120,7 @@ pub struct Episode<'a> {
     seed: u64,
     wall_start: Instant,
     /// The episode thread's wall time by stage so far (planning's is in `compute` and
-    /// `shadow_compute`, mapping's in `sensors`, coverage's in `sensors.truth`).
+    /// `shadow_compute`, mapping's in `planners`, coverage's in `sensors.truth`).
     wall: StageWall,
     sensors: Sensors,
     tracker: PathTracker,
@@ -157,7 +160,8 @@ impl<'a> Episode<'a> {
 
     /// [`Episode::start`] with a shadow planner and/or an iteration sink (the shadow is reset
     /// and sees the first sweep too). The planners observe in line, whatever
-    /// `observe_in_background` says ([`run_episode_with`] gives them a thread of their own).
+    /// `observe_in_background` says ([`run_episode_with`] gives them a thread of their own):
+    /// the result's `wall_by_stage_s.mapping_background_s` is then 0.
     pub fn start_with(
         setup: EpisodeSetup<'a>,
         config: &'a EpisodeConfig,
@@ -195,12 +199,6 @@ impl<'a> Episode<'a> {
             keep: config.scans_in_observation.max(1),
             parallel: config.parallel_sensing,
         };
-        planner.reset();
-        let mut shadow = extras.shadow.take();
-        if let Some(shadow) = shadow.as_mut() {
-            shadow.planner.reset();
-        }
-        let planners = PlannerSlot::new(Planners { planner, shadow }, observer);
         let tracker = PathTracker::new(config.mpc.clone(), config.vehicle.clone())?;
         let quad = Quadrotor::new(
             VehicleState {
@@ -210,6 +208,12 @@ impl<'a> Episode<'a> {
             },
             config.vehicle.clone(),
         )?;
+        planner.reset();
+        let mut shadow = extras.shadow.take();
+        if let Some(shadow) = shadow.as_mut() {
+            shadow.planner.reset();
+        }
+        let planners = PlannerSlot::new(Planners { planner, shadow }, observer);
         let mut episode = Episode {
             world,
             config,
@@ -593,7 +597,7 @@ impl<'a> Episode<'a> {
         let mut wall = StageWall {
             planning_s: sum(&self.compute, &self.shadow_compute),
             mapping_s: self.planners.episode_thread_s,
-            mapping_background_s: self.planners.background_s(),
+            mapping_background_s: self.planners.background_s,
             coverage_s: self.sensors.truth.episode_thread_s,
             coverage_background_s: self.sensors.truth.background_s,
             ..self.wall

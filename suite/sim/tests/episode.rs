@@ -252,6 +252,7 @@ fn equal_inputs_give_equal_trajectories_with_or_without_parallel_sensing() {
     assert_eq!(a.trajectory_hash, b.trajectory_hash);
     let serial = EpisodeConfig {
         parallel_sensing: false,
+        observe_in_background: false,
         ..deterministic()
     };
     let c = run(&serial, two_legs_then_done);
@@ -280,8 +281,9 @@ fn equal_inputs_give_equal_trajectories_with_or_without_parallel_sensing() {
 }
 
 /// A planner whose `observe` takes a while (and panics on scan `panic_at`, if set) and whose
-/// every plan checks that it has observed every scan, in order, the observation's newest last:
-/// what the episode owes a planner whose `observe` runs in the background.
+/// every plan checks that it has observed every scan, in order, the observation's newest last
+/// (what the episode owes a planner whose `observe` runs in the background), and flies a leg
+/// whose length depends on how many it has observed (so a plan on fewer scans flies elsewhere).
 struct Watchful {
     observed_s: Vec<f64>,
     plans: usize,
@@ -307,7 +309,12 @@ impl Planner for Watchful {
             "planned on a map behind"
         );
         self.plans += 1;
-        two_legs_then_done(self.plans - 1, obs)
+        let mut plan = two_legs_then_done(self.plans - 1, obs)?;
+        if let [from, to] = plan.path.as_mut_slice() {
+            let extra_m = (self.observed_s.len() % 7) as f64 * 0.25;
+            to.position_m += (to.position_m - from.position_m).normalize() * extra_m;
+        }
+        Ok(plan)
     }
 
     fn name(&self) -> &str {
@@ -354,9 +361,30 @@ fn observing_in_the_background_flies_the_trajectory_of_observing_in_line() {
     assert_eq!(wa.mapping_background_s, 0.0);
     assert!(wa.mapping_s >= seen_a.len() as f64 * 0.003, "{wa:?}");
     assert!(
-        wb.mapping_background_s >= seen_b.len() as f64 * 0.003,
+        wb.mapping_background_s >= (seen_b.len() - 1) as f64 * 0.003,
         "{wb:?}"
     );
+}
+
+#[test]
+fn a_planner_whose_observe_is_quick_observes_in_line() {
+    // The scripted planner's `observe` is the trait's empty default.
+    let r = run(&deterministic(), two_legs_then_done);
+    assert_eq!(r.wall_by_stage_s.mapping_background_s, 0.0);
+    assert!(r.mapping_time_s.count > 10);
+}
+
+#[test]
+fn on_a_rayon_worker_the_planners_observe_in_line() {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let (r, seen) = pool.install(|| run_watchful(&deterministic(), None));
+    assert_eq!(r.wall_by_stage_s.mapping_background_s, 0.0);
+    assert!(r.wall_by_stage_s.mapping_s >= seen.len() as f64 * 0.003);
+    let (background, _) = run_watchful(&deterministic(), None);
+    assert_eq!(r.trajectory_hash, background.trajectory_hash);
 }
 
 #[test]
@@ -390,7 +418,9 @@ impl<F: FnMut(usize, &Observation<'_>) -> Result<Plan, PlanError> + Send> Planne
 #[test]
 fn the_wall_time_by_stage_adds_up_and_names_where_it_went() {
     let (scenario, world) = straight();
-    for (parallel_sensing, observe_in_background) in [(false, false), (true, false), (true, true)] {
+    for (parallel_sensing, observe_in_background) in
+        [(false, false), (true, false), (false, true), (true, true)]
+    {
         let config = EpisodeConfig {
             parallel_sensing,
             observe_in_background,
@@ -428,12 +458,17 @@ fn the_wall_time_by_stage_adds_up_and_names_where_it_went() {
         // Each stage is timed where it runs: the planner's sleeps land in their stages.
         let sweeps = r.mapping_time_s.count as f64;
         assert!(sweeps >= 10.0, "{sweeps}");
-        let observing_s = if observe_in_background {
-            w.mapping_background_s
+        // In the background, every sweep's but the first (observed in line, as is any after an
+        // observe under 0.1 ms).
+        if observe_in_background {
+            assert!(
+                w.mapping_background_s >= (sweeps - 1.0) * observe_s,
+                "{w:?}"
+            );
         } else {
-            w.mapping_s
-        };
-        assert!(observing_s >= sweeps * observe_s, "{w:?}");
+            assert!(w.mapping_s >= sweeps * observe_s, "{w:?}");
+            assert_eq!(w.mapping_background_s, 0.0);
+        }
         assert!(w.planning_s >= r.iterations.len() as f64 * plan_s, "{w:?}");
         assert!(w.mapping_s < 0.9 * r.wall_time_s && w.planning_s < 0.9 * r.wall_time_s);
         assert!(

@@ -1,8 +1,9 @@
 //! A fan of walks from one start: [`Dda::new`]'s set-up for a batch of segment ends at once,
 //! the shared start's work done once and the rest in one vectorised pass over lane arrays.
 //!
-//! Every walk a fan hands out is `Dda::new(start, end, voxel_m)` field for field: the same IEEE
-//! operations on the same values, only in lanes (no operation is fused or reordered). An end
+//! Every walk a fan hands out is `Dda::new(start, end, voxel_m)` field for field (after
+//! [`Fan::jump`], that walk after `Dda::advance_m`): the same IEEE operations on the same
+//! values, only in lanes (no operation is fused or reordered). An end
 //! the lanes cannot take (non-finite, or more than [`LANE_MAX_VOXELS`] voxels from the
 //! lattice's origin, where their `i32` index arithmetic could overflow) is set up by
 //! `Dda::new` itself, as is every end of a start the lanes cannot take.
@@ -28,12 +29,13 @@ pub struct Fan {
     start_ok: bool,
     first: [i32; 3],
     ends_m: [Vec3; FAN_WIDTH],
-    /// The stretch [m] every walk has jumped ([`Fan::jump`]; 0 after [`Fan::set`]).
-    jumped_m: f32,
+    /// The stretch [m] every walk has jumped ([`Fan::jump`]; `None` after [`Fan::set`]).
+    jumped_m: Option<f32>,
     setup: Setup,
 }
 
-/// The per-end state of [`Dda::new`], one lane array per field and axis.
+/// The per-end state of [`Dda::new`] (after [`Fan::jump`], of the walk advanced), one lane array
+/// per field and axis.
 #[derive(Debug, Clone)]
 struct Setup {
     ok: [bool; FAN_WIDTH],
@@ -57,7 +59,7 @@ impl Default for Fan {
             start_ok: false,
             first: [0; 3],
             ends_m: [Vec3::ZERO; FAN_WIDTH],
-            jumped_m: 0.0,
+            jumped_m: None,
             setup: Setup {
                 ok: [false; FAN_WIDTH],
                 v: [[0; FAN_WIDTH]; 3],
@@ -95,7 +97,7 @@ impl Fan {
         let pa = start_m / voxel_m;
         self.start_ok = pa.is_finite() && pa.abs().max_element() <= LANE_MAX_VOXELS;
         self.first = floor_to_voxel(pa).to_array();
-        self.jumped_m = 0.0;
+        self.jumped_m = None;
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, the only feature `lanes_avx2` is compiled for.
@@ -125,12 +127,9 @@ impl Fan {
     // CPU has it (as `set` does).
     #[allow(unsafe_code)]
     pub fn jump(&mut self, skip_m: f32) {
-        assert!(self.jumped_m == 0.0, "a fan jumps once per set");
-        if !(skip_m > 0.0) {
-            return;
-        }
-        self.jumped_m = skip_m;
-        if !self.start_ok {
+        assert!(self.jumped_m.is_none(), "a fan jumps once per set");
+        self.jumped_m = Some(skip_m);
+        if !(skip_m > 0.0 && self.start_ok) {
             return;
         }
         #[cfg(target_arch = "x86_64")]
@@ -152,7 +151,9 @@ impl Fan {
         let l = &self.setup;
         if !(self.start_ok && l.ok[i]) {
             let mut walk = Dda::new(self.start_m, self.ends_m[i], self.voxel_m);
-            walk.advance_m(self.jumped_m, l.length_m[i]);
+            if let Some(skip_m) = self.jumped_m {
+                walk.advance_m(skip_m, l.length_m[i]);
+            }
             return walk;
         }
         let remaining = [l.remaining[0][i], l.remaining[1][i], l.remaining[2][i]];
@@ -239,8 +240,9 @@ impl Fan {
     /// (from [`Fan::first_voxel`]: a fan not jumped).
     #[inline]
     pub(crate) fn lane_state(&self, i: usize) -> ([f32; 3], [f32; 3], [u32; 3]) {
-        debug_assert!(
-            self.jumped_m == 0.0,
+        // One compare per load: a jumped fan's crossings are not those of its first voxel.
+        assert!(
+            self.jumped_m.is_none(),
             "the lanes load a fan's walks from its start"
         );
         let l = &self.setup;
@@ -499,11 +501,9 @@ mod tests {
             fan.set(a, &ends, h);
             let mut plain = fan.clone();
             fan.jump(skip_m);
+            plain.jumped_m = Some(skip_m);
             if skip_m > 0.0 && plain.start_ok {
-                plain.jumped_m = skip_m;
                 plain.jump_kernel(skip_m);
-            } else {
-                plain.jumped_m = fan.jumped_m;
             }
             for (i, &e) in ends.iter().enumerate() {
                 let mut alone = Dda::new(a, e, h);
@@ -517,6 +517,44 @@ mod tests {
                 prop_assert_eq!(ours, theirs);
             }
         }
+    }
+
+    /// Jumps that end exactly on a crossing (`t == t_max`), where the walk alone does not
+    /// step (`<`, not `<=`), and one past every crossing of a short ray.
+    #[test]
+    fn a_jump_to_a_crossing_stops_before_it_as_the_walk_alone_does() {
+        let a = Vec3::splat(0.5);
+        let ends = [
+            Vec3::new(8.5, 0.5, 0.5),
+            Vec3::new(0.5, -7.5, 0.5),
+            Vec3::new(0.5, 0.5, 4.5),
+            Vec3::new(8.5, 8.5, 0.5),
+            Vec3::new(1.5, 0.5, 0.5),
+        ];
+        for skip_m in [0.5, 1.0, 1.5, 2.5, 20.0] {
+            let mut fan = Fan::new();
+            fan.set(a, &ends, 1.0);
+            fan.jump(skip_m);
+            for (i, &e) in ends.iter().enumerate() {
+                let mut alone = Dda::new(a, e, 1.0);
+                alone.advance_m(skip_m, a.distance(e));
+                assert_eq!(state(&fan.walk(i)), state(&alone), "{skip_m} m to {e}");
+            }
+        }
+        // On the x ray, 0.5 m is exactly its first crossing: no move yet.
+        let mut fan = Fan::new();
+        fan.set(a, &ends, 1.0);
+        fan.jump(0.5);
+        assert_eq!(fan.walk(0).voxel(), glam::IVec3::ZERO);
+    }
+
+    #[test]
+    #[should_panic(expected = "the lanes load a fan's walks from its start")]
+    fn a_jumped_fan_does_not_load_into_lanes() {
+        let mut fan = Fan::new();
+        fan.set(Vec3::ZERO, &[Vec3::ONE; 4], 0.2);
+        fan.jump(0.0);
+        let _ = fan.lane_state(0);
     }
 
     #[test]

@@ -13,7 +13,7 @@
 //!
 //! A [`Fan`] sets up the walks of many segments from one start at once (a sweep's rays), each
 //! the walk [`Dda::new`] gives: those its lanes can take in one vectorised pass, the rest by
-//! `Dda::new` itself.
+//! `Dda::new` itself; [`Fan::jump`] advances them all as [`Dda::advance_m`] does.
 
 use std::iter::FusedIterator;
 
