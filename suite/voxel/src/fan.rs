@@ -441,6 +441,14 @@ mod tests {
         ]
     }
 
+    /// Voxel sizes [m]: the maps' and some far from them.
+    fn voxel_m() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            4 => prop_oneof![Just(0.2f32), Just(0.1f32), 0.05..1.0f32],
+            1 => prop_oneof![Just(1.0f32), Just(1e-3f32), Just(50.0f32)],
+        ]
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(3000))]
         /// The law of the fan: each walk is `Dda::new`'s, field for field and bit for bit,
@@ -451,10 +459,7 @@ mod tests {
             a in start(),
             ends in proptest::collection::vec(end(), 0..=FAN_WIDTH),
             before in proptest::collection::vec(end(), 0..=FAN_WIDTH),
-            h in prop_oneof![
-                4 => prop_oneof![Just(0.2f32), Just(0.1f32), 0.05..1.0f32],
-                1 => prop_oneof![Just(1.0f32), Just(1e-3f32), Just(50.0f32)],
-            ],
+            h in voxel_m(),
         ) {
             let mut fan = Fan::new();
             fan.set(a + Vec3::ONE, &before, h * 0.5);
@@ -485,10 +490,7 @@ mod tests {
             a in start(),
             ends in proptest::collection::vec(end(), 0..=FAN_WIDTH),
             before in proptest::collection::vec(end(), 0..=FAN_WIDTH),
-            h in prop_oneof![
-                4 => prop_oneof![Just(0.2f32), Just(0.1f32), 0.05..1.0f32],
-                1 => prop_oneof![Just(1.0f32), Just(1e-3f32), Just(50.0f32)],
-            ],
+            h in voxel_m(),
             skip_m in prop_oneof![
                 6 => 0.0..4.0f32,
                 1 => 4.0..200.0f32,
