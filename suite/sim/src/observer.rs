@@ -113,8 +113,9 @@ impl<'a> PlannerSlot<'a> {
         }
     }
 
-    /// True when `observe` runs on a thread of its own.
-    pub(crate) fn in_background(&self) -> bool {
+    /// True when there is a thread to observe on (a sweep after a quick `observe` is still
+    /// observed in line: see [`BACKGROUND_MIN_S`]).
+    pub(crate) fn has_thread(&self) -> bool {
         self.thread.is_some()
     }
 

@@ -49,7 +49,7 @@ impl Sensors {
         // In line, the planners' maps read the sweep alone on the machine (their `observe`
         // time is theirs): the previous sweep's coverage is in before this one's starts. In
         // the background, `observe` runs beside this sweep's coverage and the next cast.
-        if !planners.in_background() {
+        if !planners.has_thread() {
             self.truth.settle();
         }
         planners.observe(Arc::clone(&scan));
