@@ -29,8 +29,10 @@ pub struct RayGrid {
 #[derive(Debug, Clone)]
 pub struct DenseGrid {
     grid: RayGrid,
-    /// Blocked (not free) voxels in `[0, x) x [0, y) x [0, z)`, at
-    /// `(z * (dims.y + 1) + y) * (dims.x + 1) + x`.
+    /// Blocked (not free) voxels in `free_lo + ([0, x) x [0, y) x [0, z))`, at
+    /// `(z * (n.y + 1) + y) * (n.x + 1) + x` with `n = free_hi - free_lo`: the table covers
+    /// only the free voxels' bounding box, since a box check reaching outside it is answered
+    /// before any lookup.
     sat: Vec<u32>,
     /// The bounding box of the free voxels, `[lo, hi)` relative to `origin` (empty when none):
     /// a box reaching outside it holds a voxel that is not free.
@@ -160,7 +162,8 @@ impl DenseGrid {
             grid.dims.y as usize,
             grid.dims.z as usize,
         );
-        let (sat, (free_lo, free_hi)) = summed_area(&grid.codes, nx, ny, nz);
+        let (free_lo, free_hi) = free_bounds(&grid.codes, nx, ny, nz);
+        let sat = summed_area(&grid.codes, nx, ny, free_lo, free_hi);
         let free_xy_m = column_bounds_m(grid.origin + free_lo, grid.origin + free_hi, grid.voxel_m);
         DenseGrid {
             grid,
@@ -173,7 +176,8 @@ impl DenseGrid {
 
     #[inline]
     fn sat_at(&self, x: usize, y: usize, z: usize) -> i64 {
-        let (sx, sy) = (self.grid.dims.x as usize + 1, self.grid.dims.y as usize + 1);
+        let n = self.free_hi - self.free_lo;
+        let (sx, sy) = (n.x as usize + 1, n.y as usize + 1);
         i64::from(self.sat[(z * sy + y) * sx + x])
     }
 
@@ -192,6 +196,8 @@ impl DenseGrid {
         if !(lo.cmpge(self.free_lo).all() && hi.cmple(self.free_hi).all()) {
             return false;
         }
+        // Table coordinates: from the free voxels' box.
+        let (lo, hi) = (lo - self.free_lo, hi - self.free_lo);
         let (x0, y0, z0) = (lo.x as usize, lo.y as usize, lo.z as usize);
         let (x1, y1, z1) = (hi.x as usize, hi.y as usize, hi.z as usize);
         let blocked = self.sat_at(x1, y1, z1)
@@ -262,46 +268,69 @@ fn column_bounds_m(lo: IVec3, hi: IVec3, voxel_m: f32) -> [f32; 4] {
     ]
 }
 
-/// The summed-area table of voxels that are not free, with a zero plane in front of each axis.
-/// The summed-area table of blocked voxels of `codes` (x fastest, rows of `nx`, planes of `ny`
-/// rows), and `[lo, hi)` of its free voxels (`lo == hi == 0` when none is free).
-fn summed_area(codes: &[u8], nx: usize, ny: usize, nz: usize) -> (Vec<u32>, (IVec3, IVec3)) {
-    let (sx, sy) = (nx + 1, ny + 1);
-    let mut sat = vec![0u32; sx * sy * (nz + 1)];
+/// The bounding box `[lo, hi)` of the free voxels of `codes` (`nx * ny * nz`, x fastest),
+/// `(0, 0)` when there is none.
+fn free_bounds(codes: &[u8], nx: usize, ny: usize, nz: usize) -> (IVec3, IVec3) {
     let (mut lo, mut hi) = (IVec3::MAX, IVec3::MIN);
-    if codes.is_empty() {
-        return (sat, (IVec3::ZERO, IVec3::ZERO));
+    // The x bounds so far, `[x_lo, x_hi)`.
+    let (mut x_lo, mut x_hi) = (nx, 0);
+    if nx == 0 {
+        return (IVec3::ZERO, IVec3::ZERO);
     }
-    for z in 0..nz {
-        for y in 0..ny {
-            let row = &codes[(z * ny + y) * nx..][..nx];
-            let out = ((z + 1) * sy + y + 1) * sx;
-            let below = ((z + 1) * sy + y) * sx;
-            let behind = (z * sy + y + 1) * sx;
-            let corner = (z * sy + y) * sx;
-            let mut run = 0u32;
-            for (x, &c) in row.iter().enumerate() {
-                run += u32::from(c != FREE);
-                // P(x,y,z) = R(x,y,z) + P(x,y-1,z) + P(x,y,z-1) - P(x,y-1,z-1).
-                sat[out + x + 1] =
-                    run + sat[below + x + 1] + sat[behind + x + 1] - sat[corner + x + 1];
-            }
-            // A row with a free voxel widens the free bounds (most rows of a sparse map have
-            // none, and its blocked count says so without a second look).
-            if (run as usize) < nx {
-                let first = row.iter().position(|&c| c == FREE).unwrap_or(0);
-                let last = row.iter().rposition(|&c| c == FREE).unwrap_or(0);
-                lo = lo.min(IVec3::new(first as i32, y as i32, z as i32));
-                hi = hi.max(IVec3::new(last as i32 + 1, y as i32 + 1, z as i32 + 1));
-            }
+    for (r, row) in codes.chunks_exact(nx).take(ny * nz).enumerate() {
+        // Most rows of a sparse map have no free voxel: one word-wise search says so.
+        if !row.contains(&FREE) {
+            continue;
         }
+        // Only a free voxel outside the x bounds so far can widen them.
+        if let Some(first) = row[..x_lo].iter().position(|&c| c == FREE) {
+            x_lo = first;
+        }
+        if let Some(last) = row[x_hi..].iter().rposition(|&c| c == FREE) {
+            x_hi += last + 1;
+        }
+        let (y, z) = ((r % ny) as i32, (r / ny) as i32);
+        lo = lo.min(IVec3::new(x_lo as i32, y, z));
+        hi = hi.max(IVec3::new(x_hi as i32, y + 1, z + 1));
     }
-    let bounds = if lo.x > hi.x {
+    if lo.x > hi.x {
         (IVec3::ZERO, IVec3::ZERO)
     } else {
         (lo, hi)
-    };
-    (sat, bounds)
+    }
+}
+
+/// The summed-area table of the blocked (not free) voxels of `codes` (`nx * ny * nz`, x
+/// fastest) over the box `[lo, hi)` (the free voxels' bounds), laid out as
+/// [`DenseGrid`]'s `sat`: one zero plane, row and column before the box's voxels.
+fn summed_area(codes: &[u8], nx: usize, ny: usize, lo: IVec3, hi: IVec3) -> Vec<u32> {
+    let n = (hi - lo).max(IVec3::ZERO);
+    let (bx, by, bz) = (n.x as usize, n.y as usize, n.z as usize);
+    let (sx, sy) = (bx + 1, by + 1);
+    let plane = sx * sy;
+    let mut sat = vec![0u32; plane * (bz + 1)];
+    let (x0, y0, z0) = (lo.x as usize, lo.y as usize, lo.z as usize);
+    for z in 0..bz {
+        // The planes z (done: the `behind` and `corner` rows) and z + 1 (being written).
+        let (done, rest) = sat.split_at_mut((z + 1) * plane);
+        let (back, this) = (&done[z * plane..], &mut rest[..plane]);
+        for y in 0..by {
+            let row = &codes[((z0 + z) * ny + y0 + y) * nx + x0..][..bx];
+            // The rows y (`below`, written) and y + 1 (`out`) of plane z + 1.
+            let (written, out) = this.split_at_mut((y + 1) * sx);
+            let below = &written[y * sx + 1..][..bx];
+            let (behind, corner) = (&back[(y + 1) * sx + 1..][..bx], &back[y * sx + 1..][..bx]);
+            // Slices of one length: no index checks in the loop.
+            let cells = out[1..sx].iter_mut().zip(below);
+            let mut run = 0u32;
+            for (((o, &b), (&bh, &c)), &code) in cells.zip(behind.iter().zip(corner)).zip(row) {
+                run += u32::from(code != FREE);
+                // P(x,y,z) = R(x,y,z) + P(x,y-1,z) + P(x,y,z-1) - P(x,y-1,z-1).
+                *o = run + b + bh - c;
+            }
+        }
+    }
+    sat
 }
 
 #[cfg(test)]
@@ -433,6 +462,36 @@ mod tests {
             }
             // Not asserted (random), but the comparison usually sees free boxes too.
             let _ = free_boxes;
+        }
+
+        /// A region that cuts through the map: its table covers only the free voxels' box, so
+        /// a box answers as the map does where the region holds it and is not free elsewhere
+        /// (boxes around free voxels, most of them free, some reaching past the free box).
+        #[test]
+        fn a_region_cut_through_the_map_answers_as_the_map_within_it(
+            origins in proptest::collection::vec(pt(1.5), 1..4),
+            seed in 0u32..1000,
+            cut in (pt(1.0), pt(1.0)),
+            halves in proptest::collection::vec(pt(0.5), 40),
+        ) {
+            let m = random_map(&origins, seed);
+            let s = m.voxel_m();
+            let (lo_m, hi_m) = (cut.0 - Vec3::splat(1.5), cut.1 + Vec3::splat(1.5));
+            let d = m.dense(lo_m, hi_m);
+            let (lo, hi) = (voxel_of(lo_m, s), voxel_of(hi_m, s));
+            let free: Vec<Vec3> = (lo.z..=hi.z)
+                .flat_map(|z| (lo.y..=hi.y).flat_map(move |y| (lo.x..=hi.x).map(move |x| IVec3::new(x, y, z))))
+                .filter(|&v| m.state_at(v) == VoxelState::Free)
+                .map(|v| (v.as_vec3() + 0.5) * s)
+                .collect();
+            prop_assume!(!free.is_empty());
+            for (k, half) in halves.iter().enumerate() {
+                let c = free[k * 7919 % free.len()];
+                let half = half.abs();
+                let inside = voxel_of(c - half, s).cmpge(lo).all() && voxel_of(c + half, s).cmple(hi).all();
+                let expected = inside && m.box_free(c, half);
+                prop_assert_eq!(d.box_free(c, half), expected, "box at {:?} half {:?}", c, half);
+            }
         }
     }
 }
