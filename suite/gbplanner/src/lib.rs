@@ -69,6 +69,29 @@ pub use graph::{Graph, ShortestPaths};
 pub use scoring::{ScoreParams, ScoredPath};
 pub use timing::{IterationTiming, PlanKind};
 
+/// Fewest vertices whose gains are computed on rayon's threads; fewer are computed on the
+/// planner's own. A parallel call from outside the pool waits for a pool thread to take it up,
+/// and in an episode the pool also runs the coverage and the map integration beside the
+/// planner: the global graph's two to five frontiers (gb on the mine, seeds 1-4) took a median
+/// 0.1 ms of `global_s` alone but 1-4 ms with a second episode beside it, for about 50 us of
+/// gain each.
+#[cfg(feature = "parallel")]
+const PARALLEL_MIN_VERTICES: usize = 8;
+
+/// The gains of `positions`, in order: on rayon's threads when there are enough of them
+/// (with the `parallel` feature), else here. The values are the same either way.
+fn gains_in_order<F>(positions: &[Vec3], eval: F) -> Vec<VolumetricGain>
+where
+    F: Fn(&Vec3) -> VolumetricGain + Sync + Send,
+{
+    #[cfg(feature = "parallel")]
+    if positions.len() >= PARALLEL_MIN_VERTICES {
+        use rayon::prelude::*;
+        return positions.par_iter().map(eval).collect();
+    }
+    positions.iter().map(eval).collect()
+}
+
 /// One evaluated local graph.
 struct LocalRound {
     graph: Graph,
@@ -281,13 +304,7 @@ impl GbPlanner {
         let t0 = Instant::now();
         let model = &self.model;
         let eval = |p: &Vec3| model.evaluate(&gain_grid, *p, Some((bmin, bmax)));
-        #[cfg(feature = "parallel")]
-        let gains: Vec<VolumetricGain> = {
-            use rayon::prelude::*;
-            graph.positions().par_iter().map(eval).collect()
-        };
-        #[cfg(not(feature = "parallel"))]
-        let gains: Vec<VolumetricGain> = graph.positions().iter().map(eval).collect();
+        let gains = gains_in_order(graph.positions(), eval);
         t.gain_s += t0.elapsed().as_secs_f64();
 
         let t0 = Instant::now();
@@ -398,13 +415,7 @@ impl GbPlanner {
             .map(|v| self.global.graph().position(*v))
             .collect();
         let eval = |p: &Vec3| model.evaluate(map, *p, None);
-        #[cfg(feature = "parallel")]
-        let gains: Vec<VolumetricGain> = {
-            use rayon::prelude::*;
-            positions.par_iter().map(eval).collect()
-        };
-        #[cfg(not(feature = "parallel"))]
-        let gains: Vec<VolumetricGain> = positions.iter().map(eval).collect();
+        let gains = gains_in_order(&positions, eval);
         for (v, g) in frontiers.into_iter().zip(gains) {
             self.global.set_frontier(v, model.has_gain(&g), g.gain);
         }

@@ -222,6 +222,25 @@ fn a_gain_ray_counts_the_voxels_it_crosses() {
     assert!((g.gain - (f64::from(g.unknown) * 50.0 + f64::from(g.free) * 2.0)).abs() < 1e-9);
 }
 
+/// Gains come in the positions' order, here and on rayon's threads alike: a few positions
+/// (computed here) and many (in parallel, with the feature), each equal to its own evaluation.
+#[test]
+fn gains_come_in_the_order_of_their_vertices() {
+    let m = corridor_map();
+    let model = GainModel::new(&GbConfig::default());
+    let eval = |p: &Vec3| model.evaluate(&m, *p, None);
+    for n in [3, 40] {
+        let positions: Vec<Vec3> = (0..n)
+            .map(|i| Vec3::new(0.1 + 0.05 * i as f32, 0.1, 0.1 - 0.02 * i as f32))
+            .collect();
+        let gains = gains_in_order(&positions, eval);
+        let one_by_one: Vec<VolumetricGain> = positions.iter().map(eval).collect();
+        assert_eq!(gains, one_by_one, "{n} positions");
+        // The corridor is seen differently along it: the order is tested, not one value.
+        assert!(gains.windows(2).any(|w| w[0] != w[1]), "{n} positions");
+    }
+}
+
 #[test]
 fn edges_through_occupied_or_unknown_voxels_are_rejected() {
     let mut m = VoxelMap::new(MapConfig::default()).unwrap();
