@@ -46,6 +46,8 @@ pub struct DenseGrid {
 
 impl RayGrid {
     pub(crate) fn from_map(map: &VoxelMap, min: Vec3, max: Vec3) -> Self {
+        // Voxels in a block's row.
+        const ROW: usize = BLOCK_VOXELS as usize;
         let voxel_m = map.voxel_m();
         let (lo, hi) = if min.is_finite() && max.is_finite() {
             (voxel_of(min, voxel_m), voxel_of(max, voxel_m))
@@ -73,7 +75,12 @@ impl RayGrid {
                                 let (_, src) = split(IVec3::new(a.x, y, z));
                                 let d = IVec3::new(a.x, y, z) - lo;
                                 let dst = (d.z as usize * ny + d.y as usize) * nx + d.x as usize;
-                                codes[dst..dst + run].copy_from_slice(&block[src..src + run]);
+                                if run == ROW {
+                                    // A whole block row: a copy of known length, not a call.
+                                    codes[dst..][..ROW].copy_from_slice(&block[src..][..ROW]);
+                                } else {
+                                    codes[dst..dst + run].copy_from_slice(&block[src..src + run]);
+                                }
                             }
                         }
                     }
