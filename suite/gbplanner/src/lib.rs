@@ -73,8 +73,8 @@ pub use timing::{IterationTiming, PlanKind};
 /// planner's own. A parallel call from outside the pool waits for a pool thread to take it up,
 /// and in an episode the pool also runs the coverage and the map integration beside the
 /// planner: the global graph's two to five frontiers (gb on the mine, seeds 1-4) took a median
-/// 0.1 ms of `global_s` alone but 1-4 ms with a second episode beside it, for about 50 us of
-/// gain each.
+/// 0.1 ms of `global_s` alone but 1.0 ms (p95 4.2 ms) with a second episode beside it, for
+/// about 50 us of gain each.
 #[cfg(feature = "parallel")]
 const PARALLEL_MIN_VERTICES: usize = 8;
 

@@ -473,7 +473,7 @@ mod tests {
 
         /// A region that cuts through the map: its table covers only the free voxels' box, so
         /// a box answers as the map does where the region holds it and is not free elsewhere
-        /// (boxes around free voxels, most of them free, some reaching past the free box).
+        /// (boxes of up to 1 m around the region's free voxels, within the free box or past it).
         #[test]
         fn a_region_cut_through_the_map_answers_as_the_map_within_it(
             origins in proptest::collection::vec(pt(1.5), 1..4),
