@@ -19,17 +19,56 @@ pub trait RayCounter {
     /// Walks from `origin` along unit `dir` up to `max_m`, counting voxels inside `bounds`
     /// (world min, max); stops at the first occupied voxel.
     fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally;
+
+    /// [`Self::count_ray`] of every ray from `origin` along `dirs`, in order, into `out`
+    /// (cleared first).
+    fn count_rays(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        max_m: f32,
+        bounds: RayBounds,
+        out: &mut Vec<RayTally>,
+    ) {
+        out.clear();
+        out.extend(
+            dirs.iter()
+                .map(|d| self.count_ray(origin, *d, max_m, bounds)),
+        );
+    }
 }
 
 impl RayCounter for voxmap::DenseGrid {
     fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally {
         self.ray_counts(origin, dir, max_m, bounds)
     }
+
+    fn count_rays(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        max_m: f32,
+        bounds: RayBounds,
+        out: &mut Vec<RayTally>,
+    ) {
+        self.ray_counts_many(origin, dirs, max_m, bounds, out);
+    }
 }
 
 impl RayCounter for voxmap::RayGrid {
     fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally {
         self.ray_counts(origin, dir, max_m, bounds)
+    }
+
+    fn count_rays(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        max_m: f32,
+        bounds: RayBounds,
+        out: &mut Vec<RayTally>,
+    ) {
+        self.ray_counts_many(origin, dirs, max_m, bounds, out);
     }
 }
 
@@ -131,8 +170,9 @@ impl GainModel {
             hi = hi.min(bmax);
         }
         let mut g = VolumetricGain::default();
-        for d in &self.dirs {
-            let t = map.count_ray(p, *d, self.range_m, Some((lo, hi)));
+        let mut tallies = Vec::with_capacity(self.dirs.len());
+        map.count_rays(p, &self.dirs, self.range_m, Some((lo, hi)), &mut tallies);
+        for t in &tallies {
             g.unknown += t.unknown;
             g.free += t.free;
             g.occupied += u32::from(t.hit_occupied);

@@ -2,6 +2,7 @@
 //! 3D summed-area table of blocked voxels so that a box check costs eight lookups.
 
 use glam::{IVec3, Vec3};
+use voxel::{Dda, LANES, Lanes};
 
 use crate::map::{
     BLOCK_VOXELS, FREE, RayBounds, RayCounts, UNKNOWN, VoxelMap, VoxelState, split, sweep_points,
@@ -149,6 +150,105 @@ impl RayGrid {
     /// As [`VoxelMap::ray_counts`] (voxels outside the region read as unknown).
     pub fn ray_counts(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayCounts {
         walk_ray(origin, dir, max_m, bounds, self.voxel_m, |v| self.code(v))
+    }
+
+    /// [`Self::ray_counts`] of the rays from `origin` along each of `dirs`, in order, into
+    /// `out` (cleared first): the same counts. Rays whose walk starts and ends inside both
+    /// the bounds and the region (so every voxel of it is inside them: a walk is monotone
+    /// along each axis) go [`LANES`] at a time in lockstep ([`Lanes`]), the rest alone.
+    pub fn ray_counts_many(
+        &self,
+        origin: Vec3,
+        dirs: &[Vec3],
+        max_m: f32,
+        bounds: RayBounds,
+        out: &mut Vec<RayCounts>,
+    ) {
+        out.clear();
+        out.resize(dirs.len(), RayCounts::default());
+        let checks_hold = origin.is_finite() && max_m >= 0.0 && max_m.is_finite();
+        let box_of = match bounds {
+            Some((a, b)) if a.is_finite() && b.is_finite() => {
+                Some((voxel_of(a, self.voxel_m), voxel_of(b, self.voxel_m)))
+            }
+            Some(_) => None,
+            None => Some((IVec3::MIN, IVec3::MAX)),
+        };
+        let (Some((lo, hi)), true) = (box_of, checks_hold) else {
+            // The general walk's own checks fail: it counts nothing.
+            return;
+        };
+        // Inside the bounds and the region at once.
+        let (lo, hi) = (
+            lo.max(self.origin),
+            hi.min(self.origin + self.dims - IVec3::ONE),
+        );
+        let inside = |v: IVec3| v.cmpge(lo).all() && v.cmple(hi).all();
+        let (nx, ny) = (i64::from(self.dims.x), i64::from(self.dims.y));
+        let mut group: Vec<(usize, Dda)> = Vec::with_capacity(LANES);
+        let mut lanes = Lanes::new();
+        let mut rows = [[0u32; LANES]; 32];
+        let mut run_group = |group: &mut Vec<(usize, Dda)>, out: &mut [RayCounts]| {
+            // Voxels left per lane, the one it is in included; zero for a spare lane.
+            let mut left = [0u32; LANES];
+            for (lane, (_, walk)) in group.iter().enumerate() {
+                let d = walk.voxel() - self.origin;
+                let at = (i64::from(d.z) * ny + i64::from(d.y)) * nx + i64::from(d.x);
+                let s = walk.step_signs();
+                let stride = [
+                    i64::from(s.x),
+                    i64::from(s.y) * nx,
+                    i64::from(s.z) * nx * ny,
+                ];
+                let loaded = lanes.load(lane, walk, at as u32, stride);
+                debug_assert!(
+                    loaded,
+                    "a walk inside the region has fewer than u32::MAX moves"
+                );
+                left[lane] = lanes.left(lane) + 1;
+            }
+            for lane in group.len()..LANES {
+                lanes.park(lane, 0);
+            }
+            let mut counts = [RayCounts::default(); LANES];
+            while let Some(longest) = left.iter().copied().max().filter(|&m| m > 0) {
+                let n = (longest as usize).min(rows.len());
+                lanes.run(&mut rows[..n]);
+                for (lane, c) in counts.iter_mut().enumerate() {
+                    let k = (left[lane] as usize).min(n);
+                    for row in &rows[..k] {
+                        match self.codes[row[lane] as usize] {
+                            UNKNOWN => c.unknown += 1,
+                            FREE => c.free += 1,
+                            _ => {
+                                c.hit_occupied = true;
+                                left[lane] = 0;
+                                break;
+                            }
+                        }
+                    }
+                    left[lane] = left[lane].saturating_sub(n as u32);
+                }
+            }
+            for (lane, (i, _)) in group.drain(..).enumerate() {
+                out[i] = counts[lane];
+            }
+        };
+        for (i, &dir) in dirs.iter().enumerate() {
+            let dir_n = dir.normalize_or_zero();
+            let walk = Dda::new(origin, origin + dir_n * max_m, self.voxel_m);
+            if walk.len_left() > 0 && inside(walk.voxel()) && inside(walk.end()) {
+                group.push((i, walk));
+                if group.len() == LANES {
+                    run_group(&mut group, out);
+                }
+            } else {
+                out[i] = self.ray_counts(origin, dir, max_m, bounds);
+            }
+        }
+        if !group.is_empty() {
+            run_group(&mut group, out);
+        }
     }
 }
 
@@ -469,6 +569,30 @@ mod tests {
             }
             // Not asserted (random), but the comparison usually sees free boxes too.
             let _ = free_boxes;
+        }
+
+        /// Rays in lockstep count as each ray alone: rays from one origin (fans of all
+        /// directions, some of no length), in regions that cut through the map and bounds that
+        /// cut through the region, so that some rays stay inside both (the lanes) and some
+        /// leave them (walked alone), and without bounds.
+        #[test]
+        fn rays_in_lockstep_count_as_each_ray_alone(
+            origins in proptest::collection::vec(pt(1.5), 1..4),
+            seed in 0u32..1000,
+            cut in (pt(1.0), pt(1.0)),
+            from in pt(0.9),
+            dirs in proptest::collection::vec(pt(1.0), 1..40),
+            max_m in 0.0f32..4.0,
+            bound in (pt(2.5), pt(2.5)),
+            unbounded in proptest::bool::weighted(0.2),
+        ) {
+            let m = random_map(&origins, seed);
+            let d = m.dense(cut.0.min(cut.1) - Vec3::splat(1.5), cut.0.max(cut.1) + Vec3::splat(1.5));
+            let bounds = (!unbounded).then(|| (bound.0.min(bound.1), bound.0.max(bound.1)));
+            let mut many = Vec::new();
+            d.ray_counts_many(from, &dirs, max_m, bounds, &mut many);
+            let alone: Vec<RayCounts> = dirs.iter().map(|&dir| d.ray_counts(from, dir, max_m, bounds)).collect();
+            prop_assert_eq!(many, alone);
         }
 
         /// A region that cuts through the map: its table covers only the free voxels' box, so
