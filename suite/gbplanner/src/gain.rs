@@ -38,23 +38,14 @@ pub trait RayCounter {
     }
 }
 
+/// The collision snapshot counts ray by ray (the planner's gains read a [`voxmap::RayGrid`]).
 impl RayCounter for voxmap::DenseGrid {
     fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally {
         self.ray_counts(origin, dir, max_m, bounds)
     }
-
-    fn count_rays(
-        &self,
-        origin: Vec3,
-        dirs: &[Vec3],
-        max_m: f32,
-        bounds: RayBounds,
-        out: &mut Vec<RayTally>,
-    ) {
-        self.ray_counts_many(origin, dirs, max_m, bounds, out);
-    }
 }
 
+/// The gain snapshot counts a vertex's rays in lockstep ([`voxmap::RayGrid::ray_counts_many`]).
 impl RayCounter for voxmap::RayGrid {
     fn count_ray(&self, origin: Vec3, dir: Vec3, max_m: f32, bounds: RayBounds) -> RayTally {
         self.ray_counts(origin, dir, max_m, bounds)
