@@ -5,8 +5,8 @@ use glam::{IVec3, Vec3};
 use voxel::{Dda, LANES, Lanes};
 
 use crate::map::{
-    BLOCK_VOXELS, FREE, RayBounds, RayCounts, UNKNOWN, VoxelMap, VoxelState, split, sweep_points,
-    voxel_of, walk_ray,
+    BLOCK_VOXELS, FREE, RayBounds, RayCounts, UNKNOWN, VoxelMap, VoxelState, count_walk, ray_walk,
+    split, sweep_points, voxel_of, walk_ray,
 };
 
 /// The states of the voxels `origin .. origin + dims` of a [`VoxelMap`], copied at
@@ -166,24 +166,7 @@ impl RayGrid {
     ) {
         out.clear();
         out.resize(dirs.len(), RayCounts::default());
-        let checks_hold = origin.is_finite() && max_m >= 0.0 && max_m.is_finite();
-        let box_of = match bounds {
-            Some((a, b)) if a.is_finite() && b.is_finite() => {
-                Some((voxel_of(a, self.voxel_m), voxel_of(b, self.voxel_m)))
-            }
-            Some(_) => None,
-            None => Some((IVec3::MIN, IVec3::MAX)),
-        };
-        let (Some((lo, hi)), true) = (box_of, checks_hold) else {
-            // The general walk's own checks fail: it counts nothing.
-            return;
-        };
-        // Inside the bounds and the region at once.
-        let (lo, hi) = (
-            lo.max(self.origin),
-            hi.min(self.origin + self.dims - IVec3::ONE),
-        );
-        let inside = |v: IVec3| v.cmpge(lo).all() && v.cmple(hi).all();
+        let last = self.origin + self.dims - IVec3::ONE;
         let (nx, ny) = (i64::from(self.dims.x), i64::from(self.dims.y));
         let mut group: Vec<(usize, Dda)> = Vec::with_capacity(LANES);
         let mut lanes = Lanes::new();
@@ -235,15 +218,20 @@ impl RayGrid {
             }
         };
         for (i, &dir) in dirs.iter().enumerate() {
-            let dir_n = dir.normalize_or_zero();
-            let walk = Dda::new(origin, origin + dir_n * max_m, self.voxel_m);
+            let Some((walk, lo, hi)) = ray_walk(origin, dir, max_m, bounds, self.voxel_m) else {
+                // A ray that counts nothing.
+                continue;
+            };
+            // Inside the bounds and the region at once.
+            let (in_lo, in_hi) = (lo.max(self.origin), hi.min(last));
+            let inside = |v: IVec3| v.cmpge(in_lo).all() && v.cmple(in_hi).all();
             if walk.len_left() > 0 && inside(walk.voxel()) && inside(walk.end()) {
                 group.push((i, walk));
                 if group.len() == LANES {
                     run_group(&mut group, out);
                 }
             } else {
-                out[i] = self.ray_counts(origin, dir, max_m, bounds);
+                out[i] = count_walk(walk, lo, hi, |v| self.code(v));
             }
         }
         if !group.is_empty() {

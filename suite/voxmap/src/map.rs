@@ -179,21 +179,47 @@ pub(crate) fn walk_ray(
     max_m: f32,
     bounds: RayBounds,
     voxel_m: f32,
-    mut code: impl FnMut(IVec3) -> u8,
+    code: impl FnMut(IVec3) -> u8,
 ) -> RayCounts {
-    let mut counts = RayCounts::default();
-    let dir = dir.normalize_or_zero();
+    match ray_walk(origin, dir, max_m, bounds, voxel_m) {
+        Some((walk, lo, hi)) => count_walk(walk, lo, hi, code),
+        None => RayCounts::default(),
+    }
+}
+
+/// A gain ray's walk and its bounds as voxels `[lo, hi]` (none: the unbounded lattice), or
+/// `None` for a ray that counts nothing (a non-finite origin, bound or length).
+pub(crate) fn ray_walk(
+    origin: Vec3,
+    dir: Vec3,
+    max_m: f32,
+    bounds: RayBounds,
+    voxel_m: f32,
+) -> Option<(Dda, IVec3, IVec3)> {
     if !(origin.is_finite() && max_m >= 0.0 && max_m.is_finite()) {
-        return counts;
+        return None;
     }
     let (lo, hi) = match bounds {
         Some((a, b)) if a.is_finite() && b.is_finite() => {
             (voxel_of(a, voxel_m), voxel_of(b, voxel_m))
         }
-        Some(_) => return counts,
+        Some(_) => return None,
         None => (IVec3::MIN, IVec3::MAX),
     };
-    for v in Dda::new(origin, origin + dir * max_m, voxel_m) {
+    let dir = dir.normalize_or_zero();
+    Some((Dda::new(origin, origin + dir * max_m, voxel_m), lo, hi))
+}
+
+/// Counts the voxels of `walk` up to its first voxel outside `[lo, hi]` or its first
+/// occupied voxel (`code` reads a voxel).
+pub(crate) fn count_walk(
+    walk: Dda,
+    lo: IVec3,
+    hi: IVec3,
+    mut code: impl FnMut(IVec3) -> u8,
+) -> RayCounts {
+    let mut counts = RayCounts::default();
+    for v in walk {
         if !(v.cmpge(lo).all() && v.cmple(hi).all()) {
             break;
         }
