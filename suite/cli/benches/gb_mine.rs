@@ -1,7 +1,8 @@
 //! Criterion benches of one GB iteration: on a mid-mission snapshot of the mine world (the
 //! expert flies the mine for `SNAPSHOT_MISSION_S`, then `plan()` is timed from clones of that
 //! state), and the first round of a mission in the square circuit (one scan in the map: the
-//! slowest round of the eval runs, since almost every sample of the local box is unknown).
+//! slowest round of the eval runs, since almost every sample of the local box is unknown);
+//! and the snapshot's newest scan mapped again into its map (the expert's mapping of a sweep).
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::path::PathBuf;
@@ -76,6 +77,34 @@ fn gb_mine(c: &mut Criterion) {
         result.mission_time_s, result.explored_volume_m3, result.paths_planned,
     );
     bench_plan(c, "gb_iteration/mine_snapshot", &planner, &obs);
+    // The newest scan mapped again into the snapshot's map, as the expert maps each sweep of
+    // an episode (a place seen, a few voxels new): on two threads as it maps, and on one.
+    let scan = &scans.0[0];
+    let origin = scan.pose.position_m.as_vec3();
+    let points: Vec<glam::Vec3> = scan
+        .points_body
+        .iter()
+        .map(|p| scan.pose.world_from_body(p.as_dvec3()).as_vec3())
+        .collect();
+    for (id, two_threads) in [
+        ("map_integration/mine_snapshot_2threads", true),
+        ("map_integration/mine_snapshot", false),
+    ] {
+        c.bench_function(id, |b| {
+            b.iter_batched(
+                || planner.map().clone(),
+                |mut map| {
+                    if two_threads {
+                        map.integrate_parallel(origin, &points);
+                    } else {
+                        map.integrate(origin, &points);
+                    }
+                    map
+                },
+                BatchSize::LargeInput,
+            );
+        });
+    }
 }
 
 fn gb_first_round(c: &mut Criterion) {
