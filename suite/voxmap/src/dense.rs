@@ -126,15 +126,21 @@ impl RayGrid {
         voxel_of(p, self.voxel_m)
     }
 
+    /// The place of voxel `v` in `codes`, or `None` outside the region.
     #[inline]
-    fn code(&self, v: IVec3) -> u8 {
+    fn index(&self, v: IVec3) -> Option<usize> {
         let d = v - self.origin;
         if d.cmpge(IVec3::ZERO).all() && d.cmplt(self.dims).all() {
             let (nx, ny) = (self.dims.x as usize, self.dims.y as usize);
-            self.codes[(d.z as usize * ny + d.y as usize) * nx + d.x as usize]
+            Some((d.z as usize * ny + d.y as usize) * nx + d.x as usize)
         } else {
-            UNKNOWN
+            None
         }
+    }
+
+    #[inline]
+    fn code(&self, v: IVec3) -> u8 {
+        self.index(v).map_or(UNKNOWN, |i| self.codes[i])
     }
 
     /// The state of voxel `v`; unknown outside the region.
@@ -168,6 +174,8 @@ impl RayGrid {
         out.resize(dirs.len(), RayCounts::default());
         let last = self.origin + self.dims - IVec3::ONE;
         let (nx, ny) = (i64::from(self.dims.x), i64::from(self.dims.y));
+        // A queued walk starts inside the region (see below).
+        let start = |walk: &Dda| self.index(walk.voxel()).unwrap_or(0) as u32;
         let mut group: Vec<(usize, Dda)> = Vec::with_capacity(LANES);
         let mut lanes = Lanes::new();
         let mut rows = [[0u32; LANES]; 32];
@@ -175,15 +183,13 @@ impl RayGrid {
             // Voxels left per lane, the one it is in included; zero for a spare lane.
             let mut left = [0u32; LANES];
             for (lane, (_, walk)) in group.iter().enumerate() {
-                let d = walk.voxel() - self.origin;
-                let at = (i64::from(d.z) * ny + i64::from(d.y)) * nx + i64::from(d.x);
                 let s = walk.step_signs();
                 let stride = [
                     i64::from(s.x),
                     i64::from(s.y) * nx,
                     i64::from(s.z) * nx * ny,
                 ];
-                let loaded = lanes.load(lane, walk, at as u32, stride);
+                let loaded = lanes.load(lane, walk, start(walk), stride);
                 debug_assert!(
                     loaded,
                     "a walk inside the region has fewer than u32::MAX moves"
